@@ -1,0 +1,21 @@
+"""``knotfield bench NAME``: dispatch to the benchmark module ``bench.NAME``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+# benchmark name -> what it measures
+BENCHMARKS: dict[str, str] = {
+    "field": "Biot-Savart kernel throughput, field lines and insertion",
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
+
+
+def run(args: argparse.Namespace) -> int:
+    module = importlib.import_module(f"bench.{args.name}")
+    return int(module.main(quick=args.quick) or 0)

@@ -1,0 +1,42 @@
+"""knotfield's field package: the virtual magnetic field of a rope loop, and following it.
+
+Pure computation (NumPy and numba): no robot, no viewer. SI units throughout:
+metres, amperes, tesla, radians. See method.md for the method.
+
+Main entry points:
+
+- :class:`Loop`: the target loop (closed polyline; vertex order = current).
+- :func:`biot_savart`: exact field of the loop at any points [T].
+- :class:`InsertionParams`, :func:`next_reference`, :func:`insert`: the
+  insertion controller, one tick or a whole path.
+- :func:`field_lines`: batched field lines with |B| for drawing.
+- :mod:`field.deformations`: the paper's disturbances as per-step loop providers.
+"""
+
+from . import deformations
+from .field import biot_savart
+from .field_lines import FieldLines, field_lines
+from .insertion import Insertion, StopReason, insert, next_reference, weighted_field
+from .kernels import DEFAULT_CORE_RADIUS, MU0, solid_angle, wire_distance
+from .loop import PRESETS, Loop, Plane
+from .params import InsertionParams
+
+__all__ = [
+    "DEFAULT_CORE_RADIUS",
+    "MU0",
+    "PRESETS",
+    "FieldLines",
+    "Insertion",
+    "InsertionParams",
+    "Loop",
+    "Plane",
+    "StopReason",
+    "biot_savart",
+    "deformations",
+    "field_lines",
+    "insert",
+    "next_reference",
+    "solid_angle",
+    "weighted_field",
+    "wire_distance",
+]

@@ -1,0 +1,209 @@
+"""Field lines of a loop, traced in one compiled batch, with |B| at every vertex."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .kernels import _FASTMATH, _K, _field_at, _parallel_lock, _soa, DEFAULT_CORE_RADIUS
+from .loop import Loop
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+class LineEnd(enum.IntEnum):
+    """Why a traced half-line ended."""
+
+    CLOSED = 0  # came back to its seed: a closed field line
+    LEFT_REGION = 1  # left the bounding box around the loop
+    STEP_LIMIT = 2
+    ZERO_FIELD = 3
+
+
+@dataclass(frozen=True)
+class FieldLines:
+    """A batch of field lines, padded to a common length.
+
+    Attributes:
+        points: Vertices [m], shape (L, K, 3); line i uses ``points[i, :lengths[i]]``,
+            ordered along B.
+        magnitude: |B| [T] at each vertex, shape (L, K).
+        lengths: Valid vertices per line, shape (L,).
+        seeds: Seed points [m], shape (L, 3).
+        ends: ``LineEnd`` codes of the backward and forward halves, shape (L, 2).
+    """
+
+    points: np.ndarray
+    magnitude: np.ndarray
+    lengths: np.ndarray
+    seeds: np.ndarray
+    ends: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.lengths)
+
+    def line(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices [m] and |B| [T] of line ``i``."""
+        k = int(self.lengths[i])
+        return self.points[i, :k], self.magnitude[i, :k]
+
+    def segments(self) -> tuple[np.ndarray, np.ndarray]:
+        """All lines as segments (S, 2, 3) [m] with |B| at both ends (S, 2) [T], for one draw call."""
+        counts = np.maximum(self.lengths - 1, 0)
+        if counts.sum() == 0:
+            return np.zeros((0, 2, 3)), np.zeros((0, 2))
+        line_index = np.repeat(np.arange(len(self.lengths)), counts)
+        starts = np.concatenate([np.arange(c) for c in counts])
+        a = self.points[line_index, starts]
+        b = self.points[line_index, starts + 1]
+        return np.stack([a, b], axis=1), np.stack(
+            [self.magnitude[line_index, starts], self.magnitude[line_index, starts + 1]], axis=1
+        )
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _trace_half(seed, sign, step, steps, vx, vy, vz, core, scale, lo, hi, out_points, out_mag, scratch):
+    """Midpoint-rule trace along sign*B/|B| from seed; returns (vertices written, end code)."""
+    bout = scratch[4:5, :3]
+    x, y, z = seed[0], seed[1], seed[2]
+    for k in range(steps + 1):
+        _field_at(x, y, z, vx, vy, vz, core, scratch[0], scratch[1], scratch[2], scratch[3], bout, 0)
+        bx, by, bz = bout[0, 0], bout[0, 1], bout[0, 2]
+        norm = math.sqrt(bx * bx + by * by + bz * bz)
+        out_points[k, 0] = x
+        out_points[k, 1] = y
+        out_points[k, 2] = z
+        out_mag[k] = norm * scale
+        if k > 0:
+            if k > 8:
+                dx, dy, dz = x - seed[0], y - seed[1], z - seed[2]
+                if dx * dx + dy * dy + dz * dz < step * step:
+                    out_points[k, 0], out_points[k, 1], out_points[k, 2] = seed[0], seed[1], seed[2]
+                    return k + 1, 0
+            if x < lo[0] or y < lo[1] or z < lo[2] or x > hi[0] or y > hi[1] or z > hi[2]:
+                return k + 1, 1
+        if k == steps:
+            return k + 1, 2
+        if not norm > 0.0:
+            return k + 1, 3
+        h = 0.5 * step * sign / norm
+        mx, my, mz = x + h * bx, y + h * by, z + h * bz
+        _field_at(mx, my, mz, vx, vy, vz, core, scratch[0], scratch[1], scratch[2], scratch[3], bout, 0)
+        bx, by, bz = bout[0, 0], bout[0, 1], bout[0, 2]
+        norm = math.sqrt(bx * bx + by * by + bz * bz)
+        if not norm > 0.0:
+            return k + 1, 3
+        h = step * sign / norm
+        x, y, z = x + h * bx, y + h * by, z + h * bz
+    return steps + 1, 2
+
+
+@numba.njit(cache=True, parallel=True)
+def _trace(seeds, vertices, core_radius, scale, step, max_steps, lo, hi):
+    vx, vy, vz, core = _soa(vertices, core_radius)
+    count = seeds.shape[0]
+    half = max_steps // 2
+    width = 2 * half + 1
+    points = np.zeros((count, width, 3))
+    magnitude = np.zeros((count, width))
+    lengths = np.zeros(count, dtype=np.int64)
+    ends = np.zeros((count, 2), dtype=np.int64)
+    for i in numba.prange(count):
+        scratch = np.empty((5, max(3, vx.shape[0])))
+        fwd_p = np.empty((max_steps + 1, 3))
+        fwd_m = np.empty(max_steps + 1)
+        bwd_p = np.empty((half + 1, 3))
+        bwd_m = np.empty(half + 1)
+        nf, ef = _trace_half(seeds[i], 1.0, step, half, vx, vy, vz, core, scale, lo, hi, fwd_p, fwd_m, scratch)
+        nb = 1
+        eb = ef
+        if ef != 0:  # an open line: trace it backwards too
+            nb, eb = _trace_half(seeds[i], -1.0, step, half, vx, vy, vz, core, scale, lo, hi, bwd_p, bwd_m, scratch)
+        j = 0
+        for k in range(nb - 1, 0, -1):
+            points[i, j] = bwd_p[k]
+            magnitude[i, j] = bwd_m[k]
+            j += 1
+        for k in range(nf):
+            points[i, j] = fwd_p[k]
+            magnitude[i, j] = fwd_m[k]
+            j += 1
+        lengths[i] = j
+        ends[i, 0] = eb
+        ends[i, 1] = ef
+    return points, magnitude, lengths, ends
+
+
+def seed_points(loop: Loop, count: int) -> np.ndarray:
+    """``count`` seeds spread over the loop's centroid fan (a spanning surface).
+
+    Every field line of a loop threads it, so seeds on a spanning surface
+    reach every line; golden-ratio spacing spreads them around and out to the wire.
+    """
+    v = loop.vertices
+    c = loop.centroid
+    j = np.arange(count)
+    position = (j * _GOLDEN) % 1.0 * len(v)
+    i = np.floor(position).astype(int)
+    t = (position - i)[:, None]
+    rim = (1 - t) * v[i] + t * v[(i + 1) % len(v)]
+    fraction = (0.1 + 0.85 * np.sqrt((j + 0.5) / count))[:, None]
+    return c + fraction * (rim - c)
+
+
+def field_lines(
+    loop: Loop,
+    count: int = 32,
+    max_steps: int = 400,
+    step: float | None = None,
+    current: float = 1.0,
+    region_scale: float = 2.5,
+    core_radius: float = DEFAULT_CORE_RADIUS,
+) -> FieldLines:
+    """Trace ``count`` field lines of ``loop``, each up to ``max_steps`` steps in all.
+
+    Seeds lie on the loop's spanning fan; each line is traced forwards (along
+    B) and, unless it closed on itself, backwards, up to ``max_steps // 2``
+    steps each way. A line ends when it returns to its seed, leaves the box
+    ``region_scale`` times the loop's extent around its centroid, or runs out
+    of steps.
+
+    Args:
+        step: Arc length per step [m]; default 1/40 of the loop's mean radius.
+    """
+    if not isinstance(loop, Loop):
+        raise ValueError(f"loop must be a field.Loop, got {type(loop).__name__}")
+    for name, value, minimum in (("count", count, 0), ("max_steps", max_steps, 2)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+            raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if step is None:
+        step = loop.mean_radius / 40.0
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"step must be a positive length [m], got {step!r}")
+    if not (math.isfinite(region_scale) and region_scale > 0):
+        raise ValueError(f"region_scale must be positive, got {region_scale!r}")
+    if not math.isfinite(current) or current == 0:
+        raise ValueError(f"current must be finite and non-zero [A], got {current!r}")
+    seeds = seed_points(loop, int(count))
+    c = loop.centroid
+    extent = float(np.max(np.linalg.norm(loop.vertices - c, axis=1)))
+    lo, hi = c - region_scale * extent, c + region_scale * extent
+    with _parallel_lock:
+        points, magnitude, lengths, ends = _trace(
+            seeds, loop.vertices, core_radius, abs(_K * current), float(step), int(max_steps), lo, hi
+        )
+    if current < 0:  # the lines are the same curves, ordered the other way
+        points, magnitude = _reverse_valid(points, lengths), _reverse_valid(magnitude, lengths)
+        ends = ends[:, ::-1].copy()
+    return FieldLines(points, magnitude, lengths, seeds, ends)
+
+
+def _reverse_valid(array: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    out = array.copy()
+    for i, k in enumerate(lengths):
+        out[i, :k] = array[i, :k][::-1]
+    return out

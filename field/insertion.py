@@ -1,0 +1,316 @@
+"""Following the loop's field: one control tick, and whole insertions.
+
+Controller (position based): from the hand's position x, the next reference is
+``x + gamma * B_ab(x) / |B_ab(x)|`` with ``B_ab = alpha B_parallel + beta B_normal``
+relative to the loop's best-fit plane.
+
+Stopping rules (``stopping=``):
+
+- ``"paper"``: stop as soon as |B| along the path decreases (the field peaks
+  inside the loop). Simple, but it stops at once from a start where |B| first
+  falls, and early when noise makes |B| fluctuate.
+- ``"robust"`` (default): stop once the path has passed through the loop
+  (topological test below) and |B| has since fallen ``hysteresis`` (a fraction)
+  below its peak after the crossing. Noise before the crossing cannot stop it,
+  and small fluctuations after it cannot either.
+
+Both also stop on reaching the wire (closer than ``wire_tolerance``), on a
+vanishing field, and after ``max_steps``.
+
+Passing through is decided topologically: the solid angle subtended by the
+loop's centroid fan jumps by 4 pi whenever the path crosses that spanning
+surface; the signed count of jumps is the linking number of the path with the
+loop (for any loop shape, planar or not; 2 through a two-turn loop).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Callable, Literal
+
+import numba
+import numpy as np
+
+from .field import biot_savart
+from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _soa, _solid_angle_at, _wire_distance_at
+from .loop import Loop
+from .params import InsertionParams
+
+StoppingRule = Literal["paper", "robust"]
+LoopProvider = Callable[[int], Loop]
+
+
+class StopReason(str, enum.Enum):
+    """Why an insertion ended."""
+
+    FIELD_PEAK = "field_peak"  # |B| stopped increasing (the switching condition)
+    MAX_STEPS = "max_steps"
+    WIRE = "wire"  # came within wire_tolerance of the wire
+    ZERO_FIELD = "zero_field"  # the (weighted) field vanished: no direction to follow
+
+
+_REASONS = (None, StopReason.FIELD_PEAK, StopReason.MAX_STEPS, StopReason.WIRE, StopReason.ZERO_FIELD)
+_RULES = {"paper": 0, "robust": 1}
+
+# state vector layout for the compiled stepper
+_PEAK, _LINKING, _CROSS_INDEX, _CROSS_X, _CROSS_Y, _CROSS_Z = range(6)
+_STATE_SIZE = 6
+
+
+@dataclass(frozen=True)
+class Insertion:
+    """One insertion: the path the hand followed and why it stopped.
+
+    Attributes:
+        path: Hand positions [m], shape (K, 3); ``path[0]`` is the start and
+            ``path[-1]`` the stop point.
+        field_magnitude: |B| [T] at each path point, shape (K,).
+        stop_reason: Why it stopped.
+        linking_number: Signed count of passes through the loop's spanning
+            surface (+-1 through a simple loop, +-2 through a two-turn loop).
+        crossing_point: Where the path last passed through [m], or None.
+        crossing_index: Index of the first path point past that crossing, or None.
+    """
+
+    path: np.ndarray
+    field_magnitude: np.ndarray
+    stop_reason: StopReason
+    linking_number: int
+    crossing_point: np.ndarray | None
+    crossing_index: int | None
+
+    @property
+    def stop_index(self) -> int:
+        """Index of the stop point in ``path`` (the number of steps taken)."""
+        return len(self.path) - 1
+
+    @property
+    def steps(self) -> int:
+        return self.stop_index
+
+    @property
+    def stop_point(self) -> np.ndarray:
+        return self.path[-1]
+
+    @property
+    def passed_through(self) -> bool:
+        """The path passed through the loop (non-zero linking number)."""
+        return self.linking_number != 0
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _weighted_direction(bx, by, bz, nx, ny, nz, alpha, beta):
+    normal_part = bx * nx + by * ny + bz * nz
+    wx = alpha * (bx - normal_part * nx) + beta * normal_part * nx
+    wy = alpha * (by - normal_part * ny) + beta * normal_part * ny
+    wz = alpha * (bz - normal_part * nz) + beta * normal_part * nz
+    norm = math.sqrt(wx * wx + wy * wy + wz * wz)
+    return wx, wy, wz, norm
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _fan_crossing(p, q, vx, vy, vz, cx, cy, cz, out):
+    """Where the segment p -> q crosses the centroid fan (Moller-Trumbore); midpoint if none."""
+    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    best_t = 2.0
+    n = vx.shape[0]
+    for i in range(n):
+        k = i + 1 if i + 1 < n else 0
+        e1x, e1y, e1z = vx[i] - cx, vy[i] - cy, vz[i] - cz
+        e2x, e2y, e2z = vx[k] - cx, vy[k] - cy, vz[k] - cz
+        hx = dy * e2z - dz * e2y
+        hy = dz * e2x - dx * e2z
+        hz = dx * e2y - dy * e2x
+        det = e1x * hx + e1y * hy + e1z * hz
+        if abs(det) < 1e-300:
+            continue
+        sx, sy, sz = p[0] - cx, p[1] - cy, p[2] - cz
+        u = (sx * hx + sy * hy + sz * hz) / det
+        if u < 0.0 or u > 1.0:
+            continue
+        qx = sy * e1z - sz * e1y
+        qy = sz * e1x - sx * e1z
+        qz = sx * e1y - sy * e1x
+        v = (dx * qx + dy * qy + dz * qz) / det
+        if v < 0.0 or u + v > 1.0:
+            continue
+        t = (e2x * qx + e2y * qy + e2z * qz) / det
+        if 0.0 <= t <= 1.0 and t < best_t:
+            best_t = t
+    if best_t > 1.0:
+        best_t = 0.5
+    out[0] = p[0] + best_t * dx
+    out[1] = p[1] + best_t * dy
+    out[2] = p[2] + best_t * dz
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _step(k, path, bmag, omega, state, vx, vy, vz, core, normal, scale, alpha, beta, gamma,
+          rule, hysteresis, wire_tolerance, max_steps, scratch):
+    """Judge path[k] against the loop as it is at tick k; write path[k+1] or return a stop code.
+
+    Returns 0 to go on, else 1 field peak, 2 max steps, 3 wire, 4 zero field.
+    """
+    x, y, z = path[k, 0], path[k, 1], path[k, 2]
+    cx, cy, cz = vx.mean(), vy.mean(), vz.mean()
+    _field_at(x, y, z, vx, vy, vz, core, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4:5, :3], 0)
+    bx, by, bz = scratch[4, 0] * scale, scratch[4, 1] * scale, scratch[4, 2] * scale
+    bmag[k] = math.sqrt(bx * bx + by * by + bz * bz)
+    omega[k] = _solid_angle_at(x, y, z, vx, vy, vz, cx, cy, cz)
+    if k > 0:
+        jump = omega[k] - omega[k - 1]
+        if abs(jump) > 2.0 * math.pi:
+            state[_LINKING] += round(jump / (4.0 * math.pi))
+            state[_CROSS_INDEX] = k
+            _fan_crossing(path[k - 1], path[k], vx, vy, vz, cx, cy, cz, state[_CROSS_X:_CROSS_Z + 1])
+            state[_PEAK] = max(bmag[k - 1], bmag[k])
+        state[_PEAK] = max(state[_PEAK], bmag[k])
+    if _wire_distance_at(x, y, z, vx, vy, vz) < wire_tolerance:
+        return 3
+    if k > 0:
+        if rule == 0 and bmag[k] < bmag[k - 1]:
+            return 1
+        if rule == 1 and state[_LINKING] != 0 and bmag[k] < (1.0 - hysteresis) * state[_PEAK]:
+            return 1
+    if k >= max_steps:
+        return 2
+    wx, wy, wz, norm = _weighted_direction(bx, by, bz, normal[0], normal[1], normal[2], alpha, beta)
+    if not norm > 0.0 or not math.isfinite(norm):
+        return 4
+    path[k + 1, 0] = x + gamma * wx / norm
+    path[k + 1, 1] = y + gamma * wy / norm
+    path[k + 1, 2] = z + gamma * wz / norm
+    return 0
+
+
+@numba.njit(cache=True)
+def _follow_static(path, bmag, omega, state, vertices, core_radius, normal, scale, alpha, beta, gamma,
+                   rule, hysteresis, wire_tolerance, max_steps):
+    vx, vy, vz, core = _soa(vertices, core_radius)
+    scratch = np.empty((5, vx.shape[0]))
+    for k in range(max_steps + 1):
+        code = _step(k, path, bmag, omega, state, vx, vy, vz, core, normal, scale, alpha, beta, gamma,
+                     rule, hysteresis, wire_tolerance, max_steps, scratch)
+        if code != 0:
+            return k, code
+    return max_steps, 2
+
+
+def _new_buffers(start: np.ndarray, max_steps: int):
+    path = np.empty((max_steps + 2, 3))
+    path[0] = start
+    return path, np.zeros(max_steps + 2), np.zeros(max_steps + 2), np.zeros(_STATE_SIZE)
+
+
+def insert(
+    loop: Loop | LoopProvider,
+    start,
+    params: InsertionParams = InsertionParams(),
+    max_steps: int = 400,
+    stopping: StoppingRule = "robust",
+    hysteresis: float = 0.05,
+    wire_tolerance: float | None = None,
+    core_radius: float = DEFAULT_CORE_RADIUS,
+) -> Insertion:
+    """Follow the loop's (weighted) field from ``start`` [m] until a stopping rule fires.
+
+    Args:
+        loop: The target loop, or a callable ``step -> Loop`` giving the loop
+            as it is at each control tick (moving or deforming loops).
+        start: Start position [m], shape (3,).
+        params: Controller weights and step length.
+        max_steps: Most control ticks to take.
+        stopping: ``"robust"`` (default) or ``"paper"``; see the module docs.
+        hysteresis: Fraction [-] by which |B| must fall below its post-crossing
+            peak before the robust rule stops.
+        wire_tolerance: Stop when closer than this to the wire [m]; default
+            ``gamma / 4``.
+        core_radius: Wire core radius [m] regularising the field near the wire.
+    """
+    start = _check_point(start, "start")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+    if stopping not in _RULES:
+        raise ValueError(f"stopping must be one of {sorted(_RULES)}, got {stopping!r}")
+    if not (math.isfinite(hysteresis) and 0.0 <= hysteresis < 1.0):
+        raise ValueError(f"hysteresis must lie in [0, 1), got {hysteresis}")
+    if wire_tolerance is None:
+        wire_tolerance = params.gamma / 4.0
+    if not (math.isfinite(wire_tolerance) and wire_tolerance >= 0.0):
+        raise ValueError(f"wire_tolerance must be >= 0 m, got {wire_tolerance}")
+    max_steps = int(max_steps)
+    path, bmag, omega, state = _new_buffers(start, max_steps)
+    common = (params.alpha, params.beta, params.gamma, _RULES[stopping], hysteresis, wire_tolerance, max_steps)
+    scale = _K * params.current
+
+    if isinstance(loop, Loop):
+        stop, code = _follow_static(path, bmag, omega, state, loop.vertices, core_radius,
+                                    loop.plane().normal, scale, *common)
+    elif callable(loop):
+        scratch = None
+        for k in range(max_steps + 1):
+            current_loop = loop(k)
+            if not isinstance(current_loop, Loop):
+                raise ValueError(f"the loop provider returned {type(current_loop).__name__} at step {k}, not a Loop")
+            vx, vy, vz, core = _soa(current_loop.vertices, core_radius)
+            if scratch is None or scratch.shape[1] != len(vx):
+                scratch = np.empty((5, len(vx)))
+            code = _step(k, path, bmag, omega, state, vx, vy, vz, core, current_loop.plane().normal,
+                         scale, *common, scratch)
+            if code != 0:
+                stop = k
+                break
+    else:
+        raise ValueError(f"loop must be a Loop or a callable step -> Loop, got {type(loop).__name__}")
+
+    linking = int(state[_LINKING])
+    crossing = state[_CROSS_X:_CROSS_Z + 1].copy() if linking != 0 else None
+    return Insertion(
+        path=path[: stop + 1].copy(),
+        field_magnitude=bmag[: stop + 1].copy(),
+        stop_reason=_REASONS[code],
+        linking_number=linking,
+        crossing_point=crossing,
+        crossing_index=int(state[_CROSS_INDEX]) if linking != 0 else None,
+    )
+
+
+def weighted_field(points, loop: Loop, params: InsertionParams = InsertionParams(),
+                   core_radius: float = DEFAULT_CORE_RADIUS) -> np.ndarray:
+    """``alpha B_parallel + beta B_normal`` [T] at ``points`` (3,) or (M, 3) [m]."""
+    b = biot_savart(points, loop, params.current, core_radius)
+    normal = loop.plane().normal
+    b_normal = (b @ normal)[..., None] * normal
+    return params.alpha * (b - b_normal) + params.beta * b_normal
+
+
+def next_reference(position, loop: Loop, params: InsertionParams = InsertionParams(),
+                   core_radius: float = DEFAULT_CORE_RADIUS) -> np.ndarray:
+    """One control tick: the next hand reference ``x + gamma B_ab / |B_ab|`` [m], shape (3,).
+
+    Pure: pass the loop as it is at this tick. Where the weighted field
+    vanishes there is no direction to follow and the position itself is
+    returned (the hand holds still).
+    """
+    position = _check_point(position, "position")
+    if not isinstance(loop, Loop):
+        raise ValueError(f"loop must be a Loop, got {type(loop).__name__}")
+    w = weighted_field(position, loop, params, core_radius)
+    norm = float(np.linalg.norm(w))
+    if not norm > 0.0 or not math.isfinite(norm):
+        return position.copy()
+    return position + params.gamma * w / norm
+
+
+def _check_point(value, name: str) -> np.ndarray:
+    try:
+        point = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 numbers [m], got {value!r}") from None
+    if point.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {point.shape}")
+    if not np.all(np.isfinite(point)):
+        raise ValueError(f"{name} must be finite, got {point.tolist()}")
+    return point

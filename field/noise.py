@@ -1,0 +1,61 @@
+"""Counter-based Gaussian noise: the same numbers for a (seed, stream, step) anywhere.
+
+Every sample is a pure function of its key and index (splitmix64 hashing and
+Box-Muller), so a noisy trajectory is reproducible bit for bit whatever the
+order, chunking, thread or machine that computes it. Compiled kernels (the
+studies) call :func:`fill_normals` directly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_U64 = numba.uint64
+_TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True, inline="always")
+def _mix(x):
+    x = (x ^ (x >> _U64(30))) * _U64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> _U64(27))) * _U64(0x94D049BB133111EB)
+    return x ^ (x >> _U64(31))
+
+
+@numba.njit(cache=True)
+def noise_key(seed, stream, step):
+    """Key of one block of samples (one loop at one step of one trajectory)."""
+    k = _mix(_U64(seed) + _U64(0x9E3779B97F4A7C15))
+    k = _mix(k ^ (_U64(stream) * _U64(0xD1B54A32D192ED03)))
+    return _mix(k ^ (_U64(step) * _U64(0x8CB92BA72F3D8DD7)))
+
+
+@numba.njit(cache=True, inline="always")
+def _uniform(key, i):
+    """Uniform on (0, 1), never 0 (log-safe)."""
+    bits = _mix(key + _U64(i) * _U64(0x9E3779B97F4A7C15)) >> _U64(11)
+    return (float(bits) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True)
+def fill_normals(key, out):
+    """Fill the 1-D array ``out`` with standard normal samples of block ``key``."""
+    m = out.shape[0]
+    for i in range((m + 1) // 2):
+        radius = math.sqrt(-2.0 * math.log(_uniform(key, 2 * i)))
+        angle = _TWO_PI * _uniform(key, 2 * i + 1)
+        out[2 * i] = radius * math.cos(angle)
+        if 2 * i + 1 < m:
+            out[2 * i + 1] = radius * math.sin(angle)
+
+
+def standard_normal(seed: int, stream: int, step: int, shape) -> np.ndarray:
+    """Standard normal samples of block (seed, stream, step), reshaped to ``shape``."""
+    for name, value in (("seed", seed), ("stream", stream), ("step", step)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    out = np.empty(int(np.prod(shape)))
+    fill_normals(noise_key(int(seed), int(stream), int(step)), out)
+    return out.reshape(shape)
