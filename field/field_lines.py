@@ -83,6 +83,7 @@ def _trace_half(seed, sign, step, steps, vx, vy, vz, core, scale, lo, hi, out_po
                 dx, dy, dz = x - seed[0], y - seed[1], z - seed[2]
                 if dx * dx + dy * dy + dz * dz < step * step:
                     out_points[k, 0], out_points[k, 1], out_points[k, 2] = seed[0], seed[1], seed[2]
+                    out_mag[k] = out_mag[0]
                     return k + 1, 0
             if x < lo[0] or y < lo[1] or z < lo[2] or x > hi[0] or y > hi[1] or z > hi[2]:
                 return k + 1, 1

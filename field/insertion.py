@@ -162,7 +162,7 @@ def _step(k, path, bmag, omega, state, vx, vy, vz, core, normal, scale, alpha, b
     if k > 0:
         jump = omega[k] - omega[k - 1]
         if abs(jump) > 2.0 * math.pi:
-            state[_LINKING] += round(jump / (4.0 * math.pi))
+            state[_LINKING] -= round(jump / (4.0 * math.pi))
             state[_CROSS_INDEX] = k
             _fan_crossing(path[k - 1], path[k], vx, vy, vz, cx, cy, cz, state[_CROSS_X:_CROSS_Z + 1])
             state[_PEAK] = max(bmag[k - 1], bmag[k])

@@ -190,6 +190,7 @@ class Loop:
     @classmethod
     def circle(cls, radius: float = 1.0, n: int = 64, center=(0.0, 0.0, 0.0)) -> Loop:
         """Circle of ``radius`` [m] in the XY plane, counter-clockwise seen from +z."""
+        _check_sizes(radius=radius)
         return cls.ellipse(radius, radius, n=n, center=center)
 
     @classmethod

@@ -51,11 +51,16 @@ def fill_normals(key, out):
             out[2 * i + 1] = radius * math.sin(angle)
 
 
+@numba.njit(cache=True)
+def _fill_block(seed, stream, step, out):
+    fill_normals(noise_key(seed, stream, step), out)
+
+
 def standard_normal(seed: int, stream: int, step: int, shape) -> np.ndarray:
     """Standard normal samples of block (seed, stream, step), reshaped to ``shape``."""
     for name, value in (("seed", seed), ("stream", stream), ("step", step)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
             raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
     out = np.empty(int(np.prod(shape)))
-    fill_normals(noise_key(int(seed), int(stream), int(step)), out)
+    _fill_block(int(seed), int(stream), int(step), out)
     return out.reshape(shape)

@@ -1,0 +1,21 @@
+# knotfield in a container: the browser app on port 8080.
+#
+#   docker build -t knotfield . && docker run --rm -p 8080:8080 knotfield
+#
+# Outside a container knotfield binds 127.0.0.1 only. Inside one, binding all
+# interfaces (0.0.0.0) is intended: the container's network is private and
+# `docker run -p` decides what the host exposes.
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 PIP_NO_CACHE_DIR=1 NUMBA_CACHE_DIR=/opt/knotfield/numba-cache
+WORKDIR /opt/knotfield
+COPY pyproject.toml README.md ./
+COPY field field
+COPY robots robots
+COPY app app
+COPY bench bench
+RUN pip install . \
+    && python -c "import field; L = field.Loop.circle(0.1); field.field_lines(L, 2, 10); field.insert(L, (0, 0, -0.2))"
+
+EXPOSE 8080
+CMD ["knotfield", "serve", "--host", "0.0.0.0", "--port", "8080"]
