@@ -19,14 +19,15 @@ disturbances compose: ``RigidMotion(CosineWave(loop, 0.2), ...)``.
 from __future__ import annotations
 
 import math
-from typing import Callable, Literal, Union
+from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 
 from .loop import Loop
 from .noise import standard_normal
 
-LoopSource = Union[Loop, Callable[[int], Loop]]
+LoopSource = Loop | Callable[[int], Loop]
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .kernels import _FASTMATH, _K, _field_at, _parallel_lock, _soa, DEFAULT_CORE_RADIUS
+from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock, _soa
 from .loop import Loop
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0

@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Literal
 
 import numba
 import numpy as np
@@ -42,7 +43,7 @@ StoppingRule = Literal["paper", "robust"]
 LoopProvider = Callable[[int], Loop]
 
 
-class StopReason(str, enum.Enum):
+class StopReason(enum.StrEnum):
     """Why an insertion ended."""
 
     FIELD_PEAK = "field_peak"  # |B| stopped increasing (the switching condition)

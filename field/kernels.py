@@ -174,8 +174,7 @@ def segment_field(
     core_radius: float = DEFAULT_CORE_RADIUS,
 ) -> np.ndarray:
     """Compiled twin of :func:`segment_field_numpy` (same arguments, same result)."""
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    points, vertices = _f64(points), _f64(vertices)
     scale = _K * float(current)
     if points.shape[0] < _PARALLEL_MIN_POINTS:
         return _field_serial(points, vertices, scale, float(core_radius))
@@ -261,9 +260,13 @@ def _wire_distances(points, vertices):
 
 def solid_angle(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Solid angle [sr] subtended by the loop's centroid fan at ``points (M, 3)`` [m]."""
-    return _solid_angles(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64))
+    return _solid_angles(_f64(points), _f64(vertices))
 
 
 def wire_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Distance [m] from each of ``points (M, 3)`` to the closed polyline ``vertices``."""
-    return _wire_distances(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64))
+    return _wire_distances(_f64(points), _f64(vertices))
+
+
+def _f64(array) -> np.ndarray:
+    return np.ascontiguousarray(array, dtype=np.float64)
