@@ -38,8 +38,9 @@ class AlphaBetaResult:
         return rows
 
 
-def alphabeta_study(ratios=RATIOS, setup: DeformationSetup = DeformationSetup()) -> AlphaBetaResult:
-    """One noise-free path per ratio alpha/beta from ``setup.start``."""
+def alphabeta_study(ratios=RATIOS, setup: DeformationSetup | None = None) -> AlphaBetaResult:
+    """One noise-free path per ratio alpha/beta from ``setup.start`` (default: the noise study's setup)."""
+    setup = DeformationSetup() if setup is None else setup
     values = np.asarray(list(ratios), dtype=np.float64)
     if values.ndim != 1 or len(values) == 0 or not np.all(np.isfinite(values)) or np.any(values <= 0):
         raise ValueError(f"ratios must be positive finite numbers, got {list(ratios)!r}")

@@ -36,13 +36,14 @@ paired, which only makes their independent-sample error bars conservative.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field as dc_field
+from dataclasses import asdict, dataclass
+from dataclasses import field as dc_field
 
 import numba
 import numpy as np
 
-from ..kernels import _FASTMATH, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock
 from ..insertion import _weighted_direction
+from ..kernels import _FASTMATH, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock
 from ..noise import fill_normals, noise_key
 
 NOISE_KINDS = ("isotropic", "cylindrical")

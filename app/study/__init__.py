@@ -1,0 +1,212 @@
+"""``knotfield study NAME``: reproduce the paper's experiments (noise, stopping, alphabeta).
+
+Each study writes into ``--out DIR`` (default ``./study-NAME``): a CSV, a JSON
+with the same rows plus the exact settings and seed, a Markdown summary and PNG
+figures. The noise study is split into independent chunks that run in this
+process (default), on a local process pool (``--scheduler processes``) or on a
+Dask cluster (``--scheduler tcp://HOST:PORT``), with identical numbers.
+
+Module level imports only the standard library (see :mod:`app.cli`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+STUDIES = {
+    "noise": "the 42,000-attempt deformation study: quality, delay, failures and a claim-by-claim verdict",
+    "stopping": "static planar, folded and double loops with the paper's stopping rule (Fig. 2)",
+    "alphabeta": "path families for alpha/beta ratios on the planar loop (Fig. 3)",
+}
+
+
+# ---------------------------------------------------------------- arg types
+def _number(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{what} must be finite, got {text!r}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = _number(text, "value")
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a whole number, got {text!r}") from None
+    if not 0 <= value < 2**64:
+        raise argparse.ArgumentTypeError(f"seed must lie in [0, 2**64), got {value}")
+    return value
+
+
+def _point(text: str) -> tuple[float, float, float]:
+    parts = [p for p in text.replace(",", " ").split() if p]
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"start must be three numbers X,Y,Z [m], got {text!r}")
+    return tuple(_number(p, "start coordinate") for p in parts)  # type: ignore[return-value]
+
+
+def _sigmas(text: str) -> tuple[float, ...]:
+    values = tuple(_number(p, "noise std") for p in text.split(",") if p.strip())
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one noise std, e.g. 0,0.1,0.2")
+    for v in values:
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"noise std (sigma) must be >= 0 m, got {v:g}")
+    return values
+
+
+def _pair(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"an alpha,beta pair must be two numbers like 2,1, got {text!r}")
+    a, b = (_number(p, "alpha/beta") for p in parts)
+    if a < 0 or b < 0 or (a == 0 and b == 0):
+        raise argparse.ArgumentTypeError(f"alpha and beta must be >= 0 and not both 0, got {text!r}")
+    return a, b
+
+
+def _ratio(text: str) -> float:
+    value = _number(text, "ratio")
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"alpha/beta ratio must be > 0, got {text}")
+    return value
+
+
+def _common(sub: argparse.ArgumentParser, name: str) -> None:
+    sub.add_argument("--out", default=f"./study-{name}", metavar="DIR", help=f"output folder (default ./study-{name})")
+    sub.add_argument("--seed", type=_seed, default=0, help="seed of the counter-based noise (default 0)")
+    sub.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _loop_options(sub: argparse.ArgumentParser, max_steps: int) -> None:
+    sub.add_argument("--start", type=_point, default=(2.0, 0.0, 2.0), metavar="X,Y,Z",
+                     help="start point [m] (default 2,0,2, the authors' scripts)")
+    sub.add_argument("--gamma", type=_positive, default=0.05, help="step length [m] (default 0.05)")
+    sub.add_argument("--max-steps", type=_count, default=max_steps, help=f"most moves per path (default {max_steps})")
+    sub.add_argument("--radius", type=_positive, default=1.0, help="loop radius [m] (default 1)")
+    sub.add_argument("--vertex-spacing", type=_positive, default=0.1, metavar="RAD",
+                     help="angle between loop vertices [rad] (default 0.1: 63 vertices)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    studies = parser.add_subparsers(dest="study", metavar="STUDY")
+    noise = studies.add_parser("noise", help=STUDIES["noise"], description=STUDIES["noise"])
+    _common(noise, "noise")
+    _loop_options(noise, 200)
+    noise.add_argument("--trajectories", type=_count, default=1000, help="attempts per setting (default 1000)")
+    noise.add_argument("--sigmas", type=_sigmas, default=(0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3), metavar="S,S,...",
+                       help="noise std levels [m] (default 0,0.05,...,0.3)")
+    noise.add_argument("--pairs", type=_pair, nargs="+", default=[(1.0, 1.0), (2.0, 1.0), (1.0, 2.0)],
+                       metavar="A,B", help="alpha,beta pairs (default 1,1 2,1 1,2)")
+    noise.add_argument("--noise", nargs="+", choices=("isotropic", "cylindrical"),
+                       default=["isotropic", "cylindrical"], help="noise kinds (default both)")
+    noise.add_argument("--plane", choices=("nominal", "fitted"), default="nominal",
+                       help="plane of the alpha/beta split: the nominal XY plane (default, the authors' scripts) "
+                            "or the noisy loop's best-fit plane at each step")
+    noise.add_argument("--chunk-size", type=_count, default=250,
+                       help="trajectories per independent chunk (default 250; no effect on the numbers)")
+    noise.add_argument("--scheduler", default="processes", metavar="WHERE",
+                       help="'processes' (default: a spawned local process pool, one worker per core), "
+                            "'local' (this process, numba threads on all cores) or a Dask address tcp://HOST:PORT")
+    noise.add_argument("--workers", type=_count, default=None, help="processes for --scheduler processes")
+
+    stopping = studies.add_parser("stopping", help=STUDIES["stopping"], description=STUDIES["stopping"])
+    _common(stopping, "stopping")
+    stopping.add_argument("--shapes", nargs="+", choices=("planar", "folded", "double"),
+                          default=["planar", "folded", "double"], help="loops (default all three)")
+    stopping.add_argument("--starts", type=_count, default=8, help="start points per loop (default 8)")
+    stopping.add_argument("--height", type=_positive, default=1.0,
+                          help="distance of the start ring from the loop, in mean radii (default 1)")
+    stopping.add_argument("--ring-radius", type=_positive, default=0.6,
+                          help="radius of the start ring, in mean radii (default 0.6)")
+    stopping.add_argument("--gamma", type=_positive, default=0.02, help="step length [m] (default 0.02)")
+    stopping.add_argument("--max-steps", type=_count, default=1000, help="most moves per path (default 1000)")
+
+    alphabeta = studies.add_parser("alphabeta", help=STUDIES["alphabeta"], description=STUDIES["alphabeta"])
+    _common(alphabeta, "alphabeta")
+    _loop_options(alphabeta, 400)
+    alphabeta.add_argument("--ratios", type=_ratio, nargs="+", default=None, metavar="R",
+                           help="alpha/beta ratios (default 1, sqrt2, 2, 10, 100 and their inverses)")
+    parser.set_defaults(_study_parser=parser)
+
+
+def _error(message: str) -> int:
+    print(f"knotfield study: error: {message}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "study", None) is None:
+        args._study_parser.print_help()
+        return 2
+    try:
+        return _run(args)
+    except ValueError as error:
+        return _error(str(error))
+    except OSError as error:
+        return _error(f"cannot write the output: {error}")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from field.study.deformation import DeformationSetup
+
+    from .runner import SchedulerError, check_scheduler
+
+    if args.study == "stopping":
+        from . import stopping
+
+        files = stopping.run(args)
+    else:
+        setup = DeformationSetup(radius=args.radius, spacing=args.vertex_spacing, start=args.start,
+                                 gamma=args.gamma, max_steps=args.max_steps,
+                                 plane=getattr(args, "plane", "nominal"))
+        if args.study == "alphabeta":
+            from field.study.alphabeta import RATIOS
+
+            from . import alphabeta
+
+            args.ratios = tuple(args.ratios) if args.ratios else RATIOS
+            files = alphabeta.run(args, setup)
+        else:
+            from . import noise
+
+            config = noise.NoiseConfig(sigmas=tuple(args.sigmas), pairs=tuple(args.pairs),
+                                       kinds=tuple(dict.fromkeys(args.noise)), trajectories=args.trajectories,
+                                       seed=args.seed, setup=setup, chunk_size=args.chunk_size)
+            check_scheduler(args.scheduler)
+            try:
+                study = noise.run_study(config, args.scheduler, args.workers, progress=not args.no_progress)
+            except SchedulerError as error:
+                return _error(str(error))
+            files = noise.write_outputs(study, args.out)
+            claims = study.claims()
+            attempts = sum(r["trajectories"] for r in study.rows)
+            print(f"{attempts} attempts in {study.seconds:.2f} s ({args.scheduler})")
+            width = max(len(c.claim) for c in claims)
+            for c in claims:
+                print(f"  {c.claim:<{width}}  {c.verdict:<12}  {c.evidence}")
+    for path in files:
+        print(path)
+    return 0
