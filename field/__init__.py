@@ -7,8 +7,9 @@ Main entry points:
 
 - :class:`Loop`: the target loop (closed polyline; vertex order = current).
 - :func:`biot_savart`: exact field of the loop at any points [T].
-- :class:`InsertionParams`, :func:`next_reference`, :func:`insert`: the
-  insertion controller, one tick or a whole path.
+- :class:`InsertionParams`, :func:`next_reference`, :func:`insert`,
+  :class:`InsertionController`: the insertion controller, one pure tick, a
+  whole path, or tick by tick with the stopping rules and measured feedback.
 - :func:`field_lines`: batched field lines with |B| for drawing.
 - :mod:`field.deformations`: the paper's disturbances as per-step loop providers.
 """
@@ -16,7 +17,7 @@ Main entry points:
 from . import deformations
 from .field import biot_savart
 from .field_lines import FieldLines, field_lines
-from .insertion import Insertion, StopReason, insert, next_reference, weighted_field
+from .insertion import Insertion, InsertionController, StopReason, insert, next_reference, weighted_field
 from .kernels import DEFAULT_CORE_RADIUS, MU0, solid_angle, wire_distance
 from .loop import PRESETS, Loop, Plane
 from .params import InsertionParams
@@ -27,6 +28,7 @@ __all__ = [
     "PRESETS",
     "FieldLines",
     "Insertion",
+    "InsertionController",
     "InsertionParams",
     "Loop",
     "Plane",

@@ -68,7 +68,8 @@ class Insertion:
         path: Hand positions [m], shape (K, 3); ``path[0]`` is the start and
             ``path[-1]`` the stop point.
         field_magnitude: |B| [T] at each path point, shape (K,).
-        stop_reason: Why it stopped.
+        stop_reason: Why it stopped; None for a controller's result taken
+            while it is still going.
         linking_number: Signed count of passes through the loop's spanning
             surface (+-1 through a simple loop, +-2 through a two-turn loop).
         crossing_point: Where the path last passed through [m], or None.
@@ -77,7 +78,7 @@ class Insertion:
 
     path: np.ndarray
     field_magnitude: np.ndarray
-    stop_reason: StopReason
+    stop_reason: StopReason | None
     linking_number: int
     crossing_point: np.ndarray | None
     crossing_index: int | None
@@ -231,51 +232,137 @@ def insert(
         core_radius: Wire core radius [m] regularising the field near the wire.
     """
     start = _check_point(start, "start")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
-    if stopping not in _RULES:
-        raise ValueError(f"stopping must be one of {sorted(_RULES)}, got {stopping!r}")
-    if not (math.isfinite(hysteresis) and 0.0 <= hysteresis < 1.0):
-        raise ValueError(f"hysteresis must lie in [0, 1), got {hysteresis}")
-    if wire_tolerance is None:
-        wire_tolerance = params.gamma / 4.0
-    if not (math.isfinite(wire_tolerance) and wire_tolerance >= 0.0):
-        raise ValueError(f"wire_tolerance must be >= 0 m, got {wire_tolerance}")
-    max_steps = int(max_steps)
-    path, bmag, omega, state = _new_buffers(start, max_steps)
-    common = (params.alpha, params.beta, params.gamma, _RULES[stopping], hysteresis, wire_tolerance, max_steps)
-    scale = _K * params.current
-
     if isinstance(loop, Loop):
-        stop, code = _follow_static(path, bmag, omega, state, loop.vertices, core_radius,
-                                    loop.plane().normal, scale, *common)
-    elif callable(loop):
-        scratch = None
-        for k in range(max_steps + 1):
-            current_loop = loop(k)
-            if not isinstance(current_loop, Loop):
-                raise ValueError(f"the loop provider returned {type(current_loop).__name__} at step {k}, not a Loop")
-            vx, vy, vz, core = _soa(current_loop.vertices, core_radius)
-            if scratch is None or scratch.shape[1] != len(vx):
-                scratch = np.empty((5, len(vx)))
-            code = _step(k, path, bmag, omega, state, vx, vy, vz, core, current_loop.plane().normal,
-                         scale, *common, scratch)
-            if code != 0:
-                stop = k
-                break
-    else:
+        max_steps = _check_max_steps(max_steps)
+        path, bmag, omega, state = _new_buffers(start, max_steps)
+        stop, code = _follow_static(path, bmag, omega, state, loop.vertices, core_radius, loop.plane().normal,
+                                    _K * params.current, params.alpha, params.beta, params.gamma,
+                                    _RULES[_check_rule(stopping)], _check_hysteresis(hysteresis),
+                                    _wire_tolerance(wire_tolerance, params), max_steps)
+        return _result(path, bmag, state, stop, code)
+    if not callable(loop):
         raise ValueError(f"loop must be a Loop or a callable step -> Loop, got {type(loop).__name__}")
+    controller = InsertionController(params, stopping, hysteresis, wire_tolerance, max_steps, core_radius)
+    reference = start
+    step = 0
+    while reference is not None:
+        reference = controller.step(reference, _provided(loop, step))
+        step += 1
+    return controller.result()
 
+
+class InsertionController:
+    """The insertion controller tick by tick, closing the loop on the hand's measured position.
+
+    Call :meth:`step` every control tick with where the hand is now and the
+    loop as it is now; it returns the next reference [m], or None once a
+    stopping rule fired (then :attr:`stop_reason` says which). The rules and
+    their state are exactly those of :func:`insert`, which runs on this for
+    moving loops.
+    """
+
+    def __init__(
+        self,
+        params: InsertionParams = InsertionParams(),
+        stopping: StoppingRule = "robust",
+        hysteresis: float = 0.05,
+        wire_tolerance: float | None = None,
+        max_steps: int = 400,
+        core_radius: float = DEFAULT_CORE_RADIUS,
+    ) -> None:
+        if not isinstance(params, InsertionParams):
+            raise ValueError(f"params must be InsertionParams, got {type(params).__name__}")
+        self.params = params
+        self._rule = _RULES[_check_rule(stopping)]
+        self._hysteresis = _check_hysteresis(hysteresis)
+        self._wire_tolerance = _wire_tolerance(wire_tolerance, params)
+        self._max_steps = _check_max_steps(max_steps)
+        self._core_radius = core_radius
+        self._path, self._bmag, self._omega, self._state = _new_buffers(np.zeros(3), self._max_steps)
+        self._k = 0
+        self._code = 0
+        self._scratch = np.empty((5, 3))
+
+    @property
+    def steps(self) -> int:
+        """Ticks judged so far."""
+        return self._k
+
+    @property
+    def stop_reason(self) -> StopReason | None:
+        """Why it stopped, or None while it is still going."""
+        return _REASONS[self._code]
+
+    @property
+    def passed_through(self) -> bool:
+        return self._state[_LINKING] != 0
+
+    def step(self, position, loop: Loop) -> np.ndarray | None:
+        """Judge ``position`` [m] against ``loop`` (this tick's); the next reference [m] or None."""
+        if self._code != 0:
+            return None
+        if not isinstance(loop, Loop):
+            raise ValueError(f"loop must be a Loop, got {type(loop).__name__}")
+        k = self._k
+        self._path[k] = _check_point(position, "position")
+        vx, vy, vz, core = _soa(loop.vertices, self._core_radius)
+        if self._scratch.shape[1] != len(vx):
+            self._scratch = np.empty((5, len(vx)))
+        p = self.params
+        self._code = _step(k, self._path, self._bmag, self._omega, self._state, vx, vy, vz, core,
+                           loop.plane().normal, _K * p.current, p.alpha, p.beta, p.gamma, self._rule,
+                           self._hysteresis, self._wire_tolerance, self._max_steps, self._scratch)
+        self._k = k + 1
+        return None if self._code != 0 else self._path[k + 1].copy()
+
+    def result(self) -> Insertion:
+        """The path judged so far (measured positions) and, once stopped, why."""
+        return _result(self._path, self._bmag, self._state, max(self._k - 1, 0), self._code)
+
+
+def _provided(provider: LoopProvider, step: int) -> Loop:
+    loop = provider(step)
+    if not isinstance(loop, Loop):
+        raise ValueError(f"the loop provider returned {type(loop).__name__} at step {step}, not a Loop")
+    return loop
+
+
+def _result(path, bmag, state, stop: int, code: int) -> Insertion:
     linking = int(state[_LINKING])
-    crossing = state[_CROSS_X:_CROSS_Z + 1].copy() if linking != 0 else None
     return Insertion(
         path=path[: stop + 1].copy(),
         field_magnitude=bmag[: stop + 1].copy(),
         stop_reason=_REASONS[code],
         linking_number=linking,
-        crossing_point=crossing,
+        crossing_point=state[_CROSS_X:_CROSS_Z + 1].copy() if linking != 0 else None,
         crossing_index=int(state[_CROSS_INDEX]) if linking != 0 else None,
     )
+
+
+def _check_max_steps(max_steps) -> int:
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+    return int(max_steps)
+
+
+def _check_rule(stopping) -> str:
+    if stopping not in _RULES:
+        raise ValueError(f"stopping must be one of {sorted(_RULES)}, got {stopping!r}")
+    return stopping
+
+
+def _check_hysteresis(hysteresis) -> float:
+    if not (isinstance(hysteresis, (int, float)) and math.isfinite(hysteresis) and 0.0 <= hysteresis < 1.0):
+        raise ValueError(f"hysteresis must lie in [0, 1), got {hysteresis!r}")
+    return float(hysteresis)
+
+
+def _wire_tolerance(wire_tolerance, params: InsertionParams) -> float:
+    if wire_tolerance is None:
+        return params.gamma / 4.0
+    if not (isinstance(wire_tolerance, (int, float)) and math.isfinite(wire_tolerance) and wire_tolerance >= 0.0):
+        raise ValueError(f"wire_tolerance must be >= 0 m, got {wire_tolerance!r}")
+    return float(wire_tolerance)
 
 
 def weighted_field(points, loop: Loop, params: InsertionParams = InsertionParams(),

@@ -210,3 +210,36 @@ def test_never_nan_on_the_wire_or_in_zero_field():
     result = insert(loop, on_wire, PARAMS)
     assert np.all(np.isfinite(result.path)) and np.all(np.isfinite(result.field_magnitude))
     assert result.stop_reason is StopReason.WIRE
+
+
+def test_controller_tick_by_tick_equals_insert_and_takes_measured_positions():
+    base = Loop.circle(1.0, n=63)
+    wave = deformations.CosineWave(base, amplitude_ratio=0.2)
+    from field import InsertionController
+
+    params = InsertionParams(gamma=0.05)
+    whole = insert(wave, (0.3, 0.1, -1.5), params, max_steps=200)
+    static = insert(base, (0.3, 0.1, -1.5), params, max_steps=200)
+    controller = InsertionController(params, max_steps=200)
+    reference, k = np.array([0.3, 0.1, -1.5]), 0
+    while reference is not None:
+        reference = controller.step(reference, wave(k))
+        k += 1
+    np.testing.assert_array_equal(controller.result().path, whole.path)
+    assert controller.stop_reason is whole.stop_reason and controller.passed_through
+    # the static fast path and the tick-by-tick path are one rule
+    controller = InsertionController(params, max_steps=200)
+    reference = np.array([0.3, 0.1, -1.5])
+    while reference is not None:
+        reference = controller.step(reference, base)
+    np.testing.assert_allclose(controller.result().path, static.path, atol=1e-12)
+    assert controller.result().crossing_index == static.crossing_index
+    # a hand that lags its reference: the controller follows where the hand is, not where it was sent
+    lagging = InsertionController(params, max_steps=400)
+    hand = np.array([0.3, 0.1, -1.5])
+    while (reference := lagging.step(hand, base)) is not None:
+        hand = hand + 0.5 * (reference - hand)
+    result = lagging.result()
+    assert result.passed_through and result.stop_reason is StopReason.FIELD_PEAK
+    np.testing.assert_allclose(np.linalg.norm(np.diff(result.path, axis=0), axis=1), 0.025, rtol=1e-9)
+    assert lagging.step(hand, base) is None  # stays stopped

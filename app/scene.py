@@ -1,0 +1,246 @@
+"""Drawing: the robot, the loop (thick line with current arrows), its draggable
+control points, field lines coloured by log |B|, insertion paths and markers.
+
+Every update first builds its arrays, then assigns them to the nodes inside
+one ``server.atomic()`` block, so a browser never sees half an update.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+
+import numpy as np
+import viser
+from viser.transforms import SO3
+
+from .solve import Solution
+from .state import Snapshot
+
+LOOP_COLOR = (255, 120, 0)
+PATH_COLOR = (15, 15, 15)
+UNREACHED_COLOR = (235, 40, 40)
+STOP_COLOR = (200, 20, 20)
+CROSSING_COLOR = (225, 0, 200)
+TRAIL_COLOR = (0, 110, 255)
+HANDLE_SCALE = 0.035
+_ARROWS = 8  # current-direction cones along the loop
+
+# Viridis-like anchors, low |B| -> high |B| (dark violet -> yellow).
+_PALETTE = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], dtype=np.float64)
+
+
+def colormap(t: np.ndarray) -> np.ndarray:
+    """Colours (..., 3) uint8 for ``t`` in [0, 1] (clipped) along the field-line palette."""
+    x = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0) * (len(_PALETTE) - 1)
+    i = np.minimum(x.astype(int), len(_PALETTE) - 2)
+    f = (x - i)[..., None]
+    return ((1 - f) * _PALETTE[i] + f * _PALETTE[i + 1]).round().astype(np.uint8)
+
+
+def log_colors(magnitude: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Colours of |B| [T] on a log scale, and the range [T] mapped to the palette's ends.
+
+    The range is the 2nd..98th percentile of the drawn values, so a few
+    samples near the wire do not wash out the rest.
+    """
+    if magnitude.size == 0:
+        return np.zeros(magnitude.shape + (3,), np.uint8), 0.0, 0.0
+    log_b = np.log10(np.maximum(magnitude, 1e-30))
+    lo, hi = np.percentile(log_b, [2.0, 98.0])
+    hi = max(hi, lo + 1e-6)
+    return colormap((log_b - lo) / (hi - lo)), float(10**lo), float(10**hi)
+
+
+def path_segments(path: np.ndarray, reached: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segments (S, 2, 3) of a path and their colours: unreached points in another colour."""
+    segments = np.stack([path[:-1], path[1:]], axis=1)
+    ok = reached[:-1] & reached[1:]
+    colors = np.where(ok[:, None, None], np.array(PATH_COLOR), np.array(UNREACHED_COLOR)).astype(np.uint8)
+    return segments, np.broadcast_to(colors, segments.shape).copy()
+
+
+def cones(tips: np.ndarray, directions: np.ndarray, length: float, radius: float, sides: int = 12):
+    """One mesh of cones pointing along ``directions`` with apexes at ``tips``: (V, 3), (F, 3)."""
+    d = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    helper = np.where(np.abs(d[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    u = np.cross(d, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(d, u)
+    angles = np.linspace(0.0, 2.0 * math.pi, sides, endpoint=False)
+    base = tips - length * d
+    ring = (base[:, None, :] + radius * (np.cos(angles)[None, :, None] * u[:, None, :]
+                                         + np.sin(angles)[None, :, None] * v[:, None, :]))
+    per_cone = sides + 2  # apex, base centre, ring
+    vertices = np.concatenate([tips[:, None, :], base[:, None, :], ring], axis=1).reshape(-1, 3)
+    j = np.arange(sides)
+    k = (j + 1) % sides
+    side = np.stack([np.zeros(sides), 2 + j, 2 + k], axis=1)
+    cap = np.stack([np.ones(sides), 2 + k, 2 + j], axis=1)
+    local = np.concatenate([side, cap]).astype(np.int64)
+    offsets = (np.arange(len(tips)) * per_cone)[:, None, None]
+    faces = (local[None] + offsets).reshape(-1, 3)
+    return vertices.astype(np.float32), faces.astype(np.uint32)
+
+
+def current_arrows(loop_vertices: np.ndarray, sign: float, count: int = _ARROWS):
+    """Cones along the loop pointing the way the current flows (``sign`` -1: against the vertex order)."""
+    n = len(loop_vertices)
+    index = (np.arange(count) * n) // count
+    tangent = np.roll(loop_vertices, -1, axis=0)[index] - np.roll(loop_vertices, 1, axis=0)[index]
+    return cones(loop_vertices[index] + 0.009 * sign * tangent / np.linalg.norm(tangent, axis=1, keepdims=True),
+                 sign * tangent, 0.022, 0.009)
+
+
+class Scene:
+    """All scene nodes of the app, shared by every connected browser.
+
+    Args:
+        server: The viser server.
+        robot: A ``robots`` Robot (drawn from its URDF, its root placed by ``root_placement()``).
+        on_point_moved: ``(index, position, client)`` when a control-point handle is dragged.
+        on_target_moved: ``(side, position)`` when a teleoperation target is dragged.
+    """
+
+    def __init__(self, server: viser.ViserServer, robot,
+                 on_point_moved: Callable[[int, np.ndarray, object], None],
+                 on_target_moved: Callable[[str, np.ndarray], None]) -> None:
+        from viser.extras import ViserUrdf
+
+        self.server = server
+        self._on_point_moved = on_point_moved
+        scene = server.scene
+        scene.set_up_direction("+z")
+        scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
+                       plane="xy", cell_color=(200, 200, 200), section_color=(140, 140, 140))
+        position, wxyz = robot.root_placement()
+        scene.add_frame("/robot", show_axes=False, position=position, wxyz=wxyz)
+        self.urdf = ViserUrdf(server, urdf_or_path=robot.urdf_path, root_node_name="/robot")
+        self._robot_lock = threading.Lock()
+        self._joint_poses: dict[str, np.ndarray] = {}
+
+        zero_segment = np.zeros((1, 2, 3))
+        self.loop_line = scene.add_line_segments("/loop/wire", zero_segment, LOOP_COLOR, thickness=0.005)
+        v, f = cones(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), 0.02, 0.008)
+        self.arrows = scene.add_mesh_simple("/loop/arrows", v, f, color=LOOP_COLOR, flat_shading=True)
+        self.lines = scene.add_line_segments("/field_lines", zero_segment, (0, 0, 0), thickness=1.6,
+                                             thickness_units="screen")
+        self.paths = scene.add_line_segments("/insertion/path", zero_segment, PATH_COLOR, thickness=3.5,
+                                             thickness_units="screen")
+        self.trail = scene.add_line_segments("/live/trail", zero_segment, TRAIL_COLOR, thickness=3.0,
+                                             thickness_units="screen", visible=False)
+        self.stop_markers = [scene.add_icosphere(f"/insertion/stop_{i}", radius=0.007, color=STOP_COLOR,
+                                                 visible=False) for i in range(2)]
+        self.crossing_markers = [scene.add_icosphere(f"/insertion/crossing_{i}", radius=0.006,
+                                                     color=CROSSING_COLOR, visible=False) for i in range(2)]
+        self.handles: list[viser.TransformControlsHandle] = []
+        self.targets = {}
+        for side in ("left", "right"):
+            target = scene.add_transform_controls(f"/teleop/{side}", scale=0.07, disable_rotations=True,
+                                                  visible=False)
+            target.on_update(lambda event, side=side: on_target_moved(side, np.array(event.target.position)))
+            self.targets[side] = target
+
+        server.initial_camera.position = (0.62, -0.52, 0.58)
+        server.initial_camera.look_at = (0.12, 0.06, 0.33)
+
+    # ---------------------------------------------------------------- updates
+    def show(self, snapshot: Snapshot, solution: Solution) -> tuple[float, float]:
+        """Draw one recompute: loop, arrows, handles, field lines, paths and markers.
+
+        Returns the |B| range [T] the field-line colours span (for the legend).
+        """
+        loop_v = solution.loop.vertices
+        wire = np.stack([loop_v, np.roll(loop_v, -1, axis=0)], axis=1)
+        sign = 1.0 if snapshot.current == "forward" else -1.0
+        arrow_v, arrow_f = current_arrows(loop_v, sign)
+        line_colors, lo, hi = log_colors(solution.magnitude)
+        parts = [path_segments(p.insertion.path, p.reached) for p in solution.plans if len(p.insertion.path) > 1]
+        path_points = np.concatenate([s for s, _ in parts]) if parts else None
+        path_colors = np.concatenate([c for _, c in parts]) if parts else None
+
+        with self.server.atomic():
+            self.loop_line.points = wire
+            self.arrows.vertices = arrow_v
+            self.arrows.faces = arrow_f
+            if len(solution.segments):
+                self.lines.points = solution.segments
+                self.lines.colors = line_colors
+            self.lines.visible = bool(len(solution.segments))
+            if path_points is not None:
+                self.paths.points = path_points
+                self.paths.colors = path_colors
+            self.paths.visible = path_points is not None
+            for i in range(2):
+                plan = solution.plans[i] if i < len(solution.plans) else None
+                self.stop_markers[i].visible = plan is not None
+                crossing = None if plan is None else plan.insertion.crossing_point
+                self.crossing_markers[i].visible = crossing is not None
+                if plan is not None:
+                    self.stop_markers[i].position = plan.insertion.stop_point
+                if crossing is not None:
+                    self.crossing_markers[i].position = crossing
+            self._sync_handles(snapshot.control_points)
+        return lo, hi
+
+    def _sync_handles(self, points: np.ndarray) -> None:
+        if len(self.handles) != len(points):
+            for handle in self.handles:
+                handle.remove()
+            self.handles = [self._add_handle(i, p) for i, p in enumerate(points)]
+            return
+        for handle, p in zip(self.handles, points):
+            if not np.allclose(handle.position, p, atol=1e-9):
+                handle.position = p
+
+    def _add_handle(self, index: int, position: np.ndarray) -> viser.TransformControlsHandle:
+        handle = self.server.scene.add_transform_controls(
+            f"/loop/points/{index}", scale=HANDLE_SCALE, disable_rotations=True, disable_sliders=True,
+            position=position, depth_test=False, opacity=0.8)
+
+        @handle.on_update
+        def _(event) -> None:
+            self._on_point_moved(index, np.array(event.target.position), event.client)
+
+        return handle
+
+    def set_robot(self, q: np.ndarray) -> None:
+        """Pose the robot at ``q`` [rad] (actuated joints in the URDF's order).
+
+        Like ``ViserUrdf.update_cfg``, but only the joint frames whose pose
+        changed are sent: a moving arm costs a few frames, not all 32.
+        """
+        with self._robot_lock:
+            urdf = self.urdf._urdf
+            urdf.update_cfg(q)
+            changed = []
+            for joint, frame in zip(self.urdf._joint_map_values, self.urdf._joint_frames):
+                pose = urdf.get_transform(joint.child, joint.parent, collision_geometry=False)
+                if not np.array_equal(self._joint_poses.get(joint.name), pose):
+                    self._joint_poses[joint.name] = pose
+                    changed.append((frame, SO3.from_matrix(pose[:3, :3]).wxyz, pose[:3, 3]))
+            with self.server.atomic():
+                for frame, wxyz, position in changed:
+                    frame.wxyz = wxyz
+                    frame.position = position
+
+    def set_trail(self, paths: list[np.ndarray] | None) -> None:
+        """The paths (each (K, 3) [m]) the hands actually took in live mode (None hides them)."""
+        paths = [p for p in paths or [] if len(p) >= 2]
+        if not paths:
+            self.trail.visible = False
+            return
+        segments = np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in paths])
+        with self.server.atomic():
+            self.trail.points = segments
+            self.trail.colors = np.broadcast_to(np.array(TRAIL_COLOR, np.uint8), segments.shape).copy()
+            self.trail.visible = True
+
+    def show_targets(self, positions: dict[str, np.ndarray] | None) -> None:
+        """Teleoperation targets at ``positions`` (side -> [m]), or hidden when None."""
+        with self.server.atomic():
+            for side, target in self.targets.items():
+                if positions is not None and side in positions:
+                    target.position = positions[side]
+                target.visible = positions is not None

@@ -1,0 +1,77 @@
+"""``knotfield serve``: start the browser app (viser) and serve until Ctrl-C.
+
+Binds 127.0.0.1 unless ``--host`` says otherwise. A busy port is reported
+(exit status 2), never silently replaced by another one; ``--port 0`` takes
+any free port and prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import sys
+import time
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="interface to bind (default 127.0.0.1; 0.0.0.0 for every interface)")
+    parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080; 0 = any free port)")
+    parser.add_argument("--urdf", default=None, help="robot URDF (default: the project's NAO model)")
+
+
+def port_is_free(host: str, port: int) -> bool:
+    """Whether ``host:port`` can be bound now (as the server will: address reuse on)."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None):
+    """Start the server and the app; returns ``(server, app)``. Raises OSError on a busy port."""
+    import viser
+
+    import robots
+
+    from .viewer import App
+
+    if port != 0 and not port_is_free(host, port):
+        raise OSError(f"port {port} on {host} is already in use; pick another with --port (or --port 0)")
+    robot = robots.load_nao(urdf)
+    server = viser.ViserServer(host=host, port=port, label="knotfield", verbose=False)
+    if port != 0 and server.get_port() != port:  # lost a race for the port: never serve elsewhere silently
+        server.stop()
+        raise OSError(f"port {port} on {host} was taken while starting; pick another with --port")
+    try:
+        app = App(server, robot)
+        if not app.worker.wait(timeout=60.0):  # the first recompute also warms the compiled kernels
+            raise RuntimeError("the first recompute did not finish within 60 s")
+    except BaseException:
+        server.stop()
+        raise
+    return server, app
+
+
+def run(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    try:
+        server, app = start(args.host, args.port, args.urdf)
+    except OSError as error:
+        print(f"knotfield serve: {error}", file=sys.stderr)
+        return 2
+    url_host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
+    print(f"knotfield serve: ready in {time.perf_counter() - started:.1f} s at "
+          f"http://{url_host}:{server.get_port()} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print("knotfield serve: stopping", flush=True)
+    finally:
+        app.close()
+        server.stop()
+    return 0
