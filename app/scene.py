@@ -116,7 +116,7 @@ class Scene:
                        plane="xy", cell_color=(200, 200, 200), section_color=(140, 140, 140))
         position, wxyz = robot.root_placement()
         scene.add_frame("/robot", show_axes=False, position=position, wxyz=wxyz)
-        self.urdf = ViserUrdf(server, urdf_or_path=robot.urdf_path, root_node_name="/robot")
+        self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name="/robot")
         self._robot_lock = threading.Lock()
         self._joint_poses: dict[str, np.ndarray] = {}
 

@@ -18,6 +18,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="interface to bind (default 127.0.0.1; 0.0.0.0 for every interface)")
     parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080; 0 = any free port)")
     parser.add_argument("--urdf", default=None, help="robot URDF (default: the project's NAO model)")
+    parser.add_argument("--package-dir", action="append", default=[], metavar="DIR",
+                        help="where package:// URIs of --urdf resolve (a folder holding the packages; repeatable)")
+    from .robot_cli import add_robot_option
+
+    add_robot_option(parser)
 
 
 def port_is_free(host: str, port: int) -> bool:
@@ -31,8 +36,13 @@ def port_is_free(host: str, port: int) -> bool:
     return True
 
 
-def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None):
-    """Start the server and the app; returns ``(server, app)``. Raises OSError on a busy port."""
+def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, package_dirs=(),
+          robot_url: str | None = None, speed_fraction: float = 0.25, max_jump: float = 0.5):
+    """Start the server and the app; returns ``(server, app)``.
+
+    Raises OSError on a busy port and ``robots.RobotModelError`` (a ValueError)
+    for a missing or malformed robot description.
+    """
     import viser
 
     import robots
@@ -41,13 +51,17 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None):
 
     if port != 0 and not port_is_free(host, port):
         raise OSError(f"port {port} on {host} is already in use; pick another with --port (or --port 0)")
-    robot = robots.load_nao(urdf)
+    robot = robots.load_nao(urdf, package_dirs=package_dirs)
     server = viser.ViserServer(host=host, port=port, label="knotfield", verbose=False)
     if port != 0 and server.get_port() != port:  # lost a race for the port: never serve elsewhere silently
         server.stop()
         raise OSError(f"port {port} on {host} was taken while starting; pick another with --port")
     try:
         app = App(server, robot)
+        from .robot_panel import add_robot_panel
+
+        app.robot_panel = add_robot_panel(server, lambda: robot.to_cfg(app.state.snapshot().q), url=robot_url,
+                                          speed_fraction=speed_fraction, max_jump=max_jump)
         if not app.worker.wait(timeout=60.0):  # the first recompute also warms the compiled kernels
             raise RuntimeError("the first recompute did not finish within 60 s")
     except BaseException:
@@ -57,10 +71,16 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from .robot_cli import robot_option_error
+
+    if error := robot_option_error(args):
+        print(f"knotfield serve: {error}", file=sys.stderr)
+        return 2
     started = time.perf_counter()
     try:
-        server, app = start(args.host, args.port, args.urdf)
-    except OSError as error:
+        server, app = start(args.host, args.port, args.urdf, args.package_dir, args.robot, args.speed_fraction,
+                            args.max_jump)
+    except (OSError, ValueError) as error:
         print(f"knotfield serve: {error}", file=sys.stderr)
         return 2
     url_host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
@@ -72,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("knotfield serve: stopping", flush=True)
     finally:
+        app.robot_panel.close()
         app.close()
         server.stop()
     return 0

@@ -273,6 +273,16 @@ def test_teleoperation_moves_the_hand_to_its_target(app):
     assert app.motion.mode == "live" and not app.panels.teleop.value
 
 
+def build_serve_args(argv):
+    import argparse
+
+    from app import serve
+
+    parser = argparse.ArgumentParser()
+    serve.add_arguments(parser)
+    return parser.parse_args(argv)
+
+
 def test_busy_port_is_reported_not_changed(capsys):
     from app import serve
 
@@ -281,6 +291,6 @@ def test_busy_port_is_reported_not_changed(capsys):
         taken.listen()
         port = taken.getsockname()[1]
         assert not serve.port_is_free("127.0.0.1", port)
-        args = SimpleNamespace(host="127.0.0.1", port=port, urdf=None)
+        args = build_serve_args(["--port", str(port)])
         assert serve.run(args) == 2
     assert "already in use" in capsys.readouterr().err
