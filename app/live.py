@@ -131,9 +131,9 @@ class Motion:
             for j in columns:
                 q[j] = np.interp(t, times, positions[:, j])
             finished &= t >= times[-1]
+        app.state.set_q(q)  # the pose is the app's state while it plays (a connected robot follows it)
         app.scene.set_robot(q)
         if finished:
-            app.state.set_q(q)
             app.worker.signal()
             return "finished"
         return None

@@ -22,7 +22,7 @@ def test_cli_help_lists_the_subcommands():
 def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
     readme = (ROOT / "README.md").read_text()
     setup = readme.split("## Set up", 1)[1].split("\n## ", 1)[0]
-    commands = re.findall(r"```bash\n(.*?)\n```", setup, re.S)
+    commands = re.findall(r"```bash\n(.*?)\n```", setup, re.DOTALL)
     assert len(commands) == 2 and all("\n" not in c for c in commands)
     install_and_start, install_and_test = commands
     assert install_and_start.startswith("pip install") and "knotfield serve" in install_and_start
@@ -56,3 +56,11 @@ def test_default_bind_address_is_loopback():
     for path in (ROOT / "app").rglob("*.py"):
         source = path.read_text()
         assert not re.search(r"default\s*=\s*['\"]0\.0\.0\.0['\"]", source), path
+
+
+def test_readme_python_examples_run():
+    readme = (ROOT / "README.md").read_text()
+    snippets = re.findall(r"```python\n(.*?)\n```", readme, re.DOTALL)
+    assert len(snippets) >= 2
+    for snippet in snippets:
+        exec(compile(snippet, "README.md", "exec"), {})
