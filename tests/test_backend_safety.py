@@ -304,3 +304,20 @@ def test_hands_may_open_and_close_at_once_and_move_to_skips_the_jump_check():
     assert safety.max_speed("LShoulderPitch") == pytest.approx(0.1 * 8.26797)
     with pytest.raises(ValueError):
         safety.speed_fraction = 0.0
+
+
+def test_a_real_knotting_export_plays_through_the_dry_run(tmp_path):
+    """``knotfield tie --export`` output is a playable trajectory (issue: app or knotting export)."""
+    from robots.knotting import tie
+
+    result = tie("0_1")
+    path = tmp_path / "unknot.json"
+    path.write_text(json.dumps(result.export()))
+    loaded = load_trajectory(path)
+    exported = result.export()["joint_trajectory"]
+    assert loaded.joint_names == tuple(exported["joint_names"])
+    np.testing.assert_allclose(loaded.positions, exported["angles"])
+    report = dry_run(loaded, speed=1.0, speed_fraction=1.0, rate_hz=50.0)
+    assert report.completed and report.commands
+    with pytest.raises(ValueError, match="joint_trajectory"):
+        load_trajectory({"knot": "3_1", "joint_trajectory": {"joint_names": ["a"]}})

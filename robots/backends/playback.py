@@ -6,8 +6,10 @@ Accepted documents (a dict, JSON text, or a path to a JSON file):
 - the app's export ``{"format": "knotfield.trajectory", "arms": [{"side", "joint_names",
   "samples": [{"t", "q"}, ...]}, ...]}``: every arm is played at once, each
   contributing only its own side's joints (``L...`` / ``R...``);
+- the knotting export (``knotfield tie --export``): its ``"joint_trajectory"``
+  ``{"time": [...], "joint_names": [...], "angles": [[...], ...]}``;
 - any ``{"joint_names": [...], "samples" | "frames" | "points": [{"t" | "time": s,
-  "q" | "angles" | "positions": [...] or {joint: angle}}, ...]}`` (knotting exports).
+  "q" | "angles" | "positions": [...] or {joint: angle}}, ...]}``.
 
 Times are in seconds, angles in radians. Between time stamps the goal is
 interpolated linearly, sampled at the backend's stream rate; ``speed`` scales
@@ -178,6 +180,11 @@ def load_trajectory(source) -> Trajectory:
                 part = part.restricted([n for n in part.joint_names if n.startswith(side[0].upper())])
             parts.append(part)
         return _merge(parts)
+    if "joint_trajectory" in source:
+        table = source["joint_trajectory"]
+        if not isinstance(table, Mapping) or "time" not in table or "angles" not in table:
+            raise ValueError("'joint_trajectory' must hold 'time', 'joint_names' and 'angles'")
+        return Trajectory(_names(table), _array(table["time"], "time"), _array(table["angles"], "angles"))
     if "times" in source and "positions" in source:
         return Trajectory(_names(source), _array(source["times"], "times"), _array(source["positions"], "positions"))
     return _from_samples(source)
