@@ -24,16 +24,28 @@ from .solve import solve
 from .state import AppState, preset_points
 from .worker import Worker
 
-# Where each hand waits before an insertion, torso frame [m]: behind the loop,
-# low enough that the whole default insertion stays within reach.
-READY_HANDS = {"right": (0.10, -0.06, -0.033), "left": (0.10, 0.06, -0.033)}
+# Where each hand waits before an insertion, torso frame [m], by the sign of the
+# current it follows: on the side the field enters the default loop from (behind
+# it for the forward current, in front of it for the reversed one), placed so the
+# whole default insertion stays within reach.
+READY_HANDS = {
+    ("right", 1.0): (0.10, -0.06, -0.033), ("left", 1.0): (0.10, 0.06, -0.033),
+    ("right", -1.0): (0.185, -0.05, 0.0), ("left", -1.0): (0.185, 0.05, 0.0),
+}
 
 
-def ready_pose(robot) -> np.ndarray:
-    """Standing pose with both hands at :data:`READY_HANDS`."""
+def ready_signs(snapshot) -> dict[str, float]:
+    """Current sign per hand: the chosen hands' own, and the idle hand on the far side, ready to receive."""
+    signs = {side: snapshot.current_sign(side) for side in snapshot.sides()}
+    first = next(iter(signs.values()))
+    return {side: signs.get(side, -first) for side in ("right", "left")}
+
+
+def ready_pose(robot, signs: dict[str, float]) -> np.ndarray:
+    """Standing pose with each hand at its :data:`READY_HANDS` point."""
     q = robot.neutral()
-    for side, point in READY_HANDS.items():
-        q = robot.solve_ik(side, robot.to_world(np.array(point)), q0=q).q
+    for side, sign in signs.items():
+        q = robot.solve_ik(side, robot.to_world(np.array(READY_HANDS[side, sign])), q0=q).q
     return q
 
 
@@ -49,9 +61,9 @@ class App:
         self.server = server
         self.robot = robot
         self.messages: collections.deque[tuple[str, str]] = collections.deque(maxlen=100)
-        self.ready_q = ready_pose(robot)
         centre = robot.to_world(np.array(FRONT_LOOP_CENTRE))
-        self.state = AppState(control_points=preset_points("circle", centre), q=self.ready_q.copy())
+        self.state = AppState(control_points=preset_points("circle", centre), q=robot.neutral())
+        self.state.set_q(ready_pose(robot, ready_signs(self.state.snapshot())))
         self.last = None  # (Snapshot, Solution) of the latest recompute
         self.scene = Scene(server, robot, self.on_point_moved, self.on_target_moved)
         self.panels = Panels(server, self)
@@ -213,8 +225,9 @@ class App:
     def reset_pose(self) -> None:
         self.motion.stop()
         self._end_teleop()
-        self.state.set_q(self.ready_q)
+        q = ready_pose(self.robot, ready_signs(self.state.snapshot()))
+        self.state.set_q(q)
         self.state.set_live_loop(None)
-        self.scene.set_robot(self.ready_q)
+        self.scene.set_robot(q)
         self.scene.set_trail(None)
         self.worker.signal()

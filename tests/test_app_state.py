@@ -141,6 +141,23 @@ def test_default_scene_passes_through_within_reach(app):
     assert "Recompute" in app.panels.status.content and "yes" in app.panels.readout.content
 
 
+@pytest.mark.parametrize("current", ["forward", "reversed"])
+def test_both_arms_hand_over_from_opposite_sides_within_reach(app, current):
+    app.panels.arm.value = "both"
+    app.panels.current.value = current
+    app.reset_pose()  # each hand waits on the side its field enters from
+    app.worker.wait()
+    _, solution = app.latest()
+    plans = {plan.side: plan for plan in solution.plans}
+    assert set(plans) == {"right", "left"}
+    normal = solution.loop.plane().normal
+    sides = set()
+    for plan in plans.values():
+        assert plan.insertion.passed_through and plan.reached.all(), plan.side
+        sides.add(np.sign(np.dot(plan.insertion.path[0] - solution.loop.centroid, normal)))
+    assert sides == {-1.0, 1.0}  # they start on opposite sides of the loop
+
+
 def test_alpha_slider_changes_the_path(app):
     _, before = app.latest()
     app.panels.alpha.value = 3.0
