@@ -67,33 +67,32 @@ class _Provider:
         raise NotImplementedError
 
 
-class IsotropicNoise(_Provider):
+class _Noise(_Provider):
+    """Gaussian vertex noise of std ``sigma`` [m], new every step, from block (seed, stream, step)."""
+
+    def __init__(self, base: LoopSource, sigma: float, seed: int = 0, stream: int = 0, dt: float = 0.05) -> None:
+        super().__init__(base, dt)
+        self.sigma = _check_positive("sigma", sigma, allow_zero=True)
+        self.seed = _check_seed(seed)
+        self.stream = _check_seed(stream)
+
+    def _normal(self, step: int, shape) -> np.ndarray:
+        return self.sigma * standard_normal(self.seed, self.stream, step, shape)
+
+
+class IsotropicNoise(_Noise):
     """Isotropic Gaussian vertex noise of std ``sigma`` [m] per axis, new every step."""
 
-    def __init__(self, base: LoopSource, sigma: float, seed: int = 0, stream: int = 0, dt: float = 0.05) -> None:
-        super().__init__(base, dt)
-        self.sigma = _check_positive("sigma", sigma, allow_zero=True)
-        self.seed = _check_seed(seed)
-        self.stream = _check_seed(stream)
-
     def displacement(self, loop: Loop, step: int) -> np.ndarray:
-        return self.sigma * standard_normal(self.seed, self.stream, step, (loop.n, 3))
+        return self._normal(step, (loop.n, 3))
 
 
-class CylindricalNoise(_Provider):
+class CylindricalNoise(_Noise):
     """Gaussian noise of std ``sigma`` [m] along each vertex's radial direction and the plane normal."""
 
-    def __init__(self, base: LoopSource, sigma: float, seed: int = 0, stream: int = 0, dt: float = 0.05) -> None:
-        super().__init__(base, dt)
-        self.sigma = _check_positive("sigma", sigma, allow_zero=True)
-        self.seed = _check_seed(seed)
-        self.stream = _check_seed(stream)
-
     def displacement(self, loop: Loop, step: int) -> np.ndarray:
-        plane = loop.plane()
-        radial = _radial_directions(loop)
-        z = self.sigma * standard_normal(self.seed, self.stream, step, (loop.n, 2))
-        return z[:, :1] * radial + z[:, 1:] * plane.normal
+        z = self._normal(step, (loop.n, 2))
+        return z[:, :1] * _radial_directions(loop) + z[:, 1:] * loop.plane().normal
 
 
 class CosineWave(_Provider):
