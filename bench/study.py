@@ -13,6 +13,9 @@ from __future__ import annotations
 import os
 import resource
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numba
@@ -132,6 +135,22 @@ def main(quick: bool = False) -> int:
           f"field {field_cpu:.2f} s ({100 * field_cpu / cpu:.0f} %); "
           f"sum {cpu:.2f} CPU-s vs wall x threads {wall * threads:.2f} s")
     print(f"  peak memory (RSS)   {peak_mb:8.1f} MB")
-    ok = wall < 10.0 and peak_mb < 1024
+    command_walls = _command_walls(repeats)
+    command_wall = statistics.median(command_walls)
+    print(f"  `knotfield study noise` as a command (default scheduler: a process pool), start to files written: "
+          f"{command_wall:.3f} s  (median; runs {', '.join(f'{w:.3f}' for w in command_walls)})")
+    ok = wall < 10.0 and command_wall < 10.0 and peak_mb < 1024
     print(f"  target < 10 s and < 1 GB: {'met' if ok else 'NOT met'}")
     return 0
+
+
+def _command_walls(repeats: int) -> list[float]:
+    """Wall times [s] of the whole default command in a fresh process (imports, pool start-up, files)."""
+    walls = []
+    with tempfile.TemporaryDirectory() as out:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "app.cli", "study", "noise", "--out", out],
+                           check=True, capture_output=True)
+            walls.append(time.perf_counter() - t0)
+    return walls
