@@ -114,8 +114,9 @@ class Scene:
         scene.set_up_direction("+z")
         scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
                        plane="xy", cell_color=(200, 200, 200), section_color=(140, 140, 140))
-        position, wxyz = robot.root_placement()
-        scene.add_frame("/robot", show_axes=False, position=position, wxyz=wxyz)
+        self._robot = robot
+        self.robot_root = scene.add_frame("/robot", show_axes=False)
+        self.place_robot()
         self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name="/robot")
         self._robot_lock = threading.Lock()
         self._joint_poses: dict[str, np.ndarray] = {}
@@ -204,6 +205,10 @@ class Scene:
             self._on_point_moved(index, np.array(event.target.position), event.client)
 
         return handle
+
+    def place_robot(self) -> None:
+        """Put the whole robot where its base pose says (the knot timeline moves it while replaying)."""
+        self.robot_root.position, self.robot_root.wxyz = self._robot.root_placement()
 
     def set_robot(self, q: np.ndarray) -> None:
         """Pose the robot at ``q`` [rad] (actuated joints in the URDF's order).

@@ -60,8 +60,11 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
         app = App(server, robot)
         from .robot_panel import add_robot_panel
 
+        from .timeline import add_timeline_panel
+
         app.robot_panel = add_robot_panel(server, lambda: robot.to_cfg(app.state.snapshot().q), url=robot_url,
                                           speed_fraction=speed_fraction, max_jump=max_jump)
+        app.timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot)
         if not app.worker.wait(timeout=60.0):  # the first recompute also warms the compiled kernels
             raise RuntimeError("the first recompute did not finish within 60 s")
     except BaseException:
@@ -92,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("knotfield serve: stopping", flush=True)
     finally:
+        app.timeline.close()
         app.robot_panel.close()
         app.close()
         server.stop()

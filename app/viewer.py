@@ -228,6 +228,7 @@ class App:
         q = ready_pose(self.robot, ready_signs(self.state.snapshot()))
         self.state.set_q(q)
         self.state.set_live_loop(None)
+        self.scene.place_robot()
         self.scene.set_robot(q)
         self.scene.set_trail(None)
         self.worker.signal()

@@ -85,7 +85,8 @@ def test_alpha_slider_changes_the_exported_trajectory_which_matches_the_schema(p
 
     before = export_json(page)
     jsonschema.validate(before, TRAJECTORY_SCHEMA)
-    slider = page.locator('[role="slider"]').first
+    slider = page.locator('xpath=//label[normalize-space(.)="α (in-plane)"]/ancestor::div[.//*[@role="slider"]][1]'
+                          '//*[@role="slider"]').first
     slider.focus()
     for _ in range(40):  # 0.01 per key press
         slider.press("ArrowRight")
@@ -100,7 +101,9 @@ def test_alpha_slider_changes_the_exported_trajectory_which_matches_the_schema(p
 
 
 def test_malformed_loop_upload_is_reported_and_the_server_still_answers(page, url):
-    page.locator('input[type="file"]').first.set_input_files(
+    with page.expect_file_chooser() as chooser:
+        page.get_by_role("button", name="Import loop (JSON)").click()
+    chooser.value.set_files(
         files=[{"name": "bad.json", "mimeType": "application/json", "buffer": b'{"control_points": [[0, 0, 0]]'}])
     page.get_by_text("Not applied").first.wait_for(timeout=20_000)
     assert page.get_by_text("not valid JSON").first.is_visible()

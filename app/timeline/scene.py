@@ -1,0 +1,147 @@
+"""The timeline's scene nodes: rope, ring, the active insertion's target loop, field lines and
+path, grasp and fixture markers, all under one frame (``/timeline``) that can be hidden.
+
+:meth:`TimelineScene.show` first computes every array (field lines are traced
+from the recorded target loop with ``field.field_lines``), then assigns them
+inside one ``server.atomic()`` block: a browser never sees half a frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from .recording import SIDES, Recording, TimelineState
+
+ROPE_R0 = np.array([150, 20, 30], np.float64)  # rope colour at R0 ...
+ROPE_RF = np.array([255, 150, 40], np.float64)  # ... fading to Rf
+RING_COLOR = (40, 90, 230)
+TARGET_COLOR = (255, 0, 200)
+PATH_DONE = (20, 20, 20)
+PATH_TODO = (170, 170, 170)
+OPEN_COLOR = (150, 150, 150)
+CLOSED_COLOR = (20, 190, 60)
+FIXTURE_COLOR = (230, 0, 230)
+# Field-line palette, weak -> strong |B| (log scale).
+_PALETTE = np.array([(40, 20, 90), (30, 120, 150), (90, 200, 100), (250, 225, 40)], np.float64)
+FIELD_LINES = 14
+FIELD_STEPS = 240
+
+
+def palette(t: np.ndarray) -> np.ndarray:
+    x = np.clip(t, 0.0, 1.0) * (len(_PALETTE) - 1)
+    i = np.minimum(x.astype(int), len(_PALETTE) - 2)
+    f = (x - i)[..., None]
+    return ((1 - f) * _PALETTE[i] + f * _PALETTE[i + 1]).astype(np.uint8)
+
+
+def polyline(points: np.ndarray, closed: bool = False) -> np.ndarray:
+    """Segments (S, 2, 3) joining consecutive ``points`` (and the last to the first when ``closed``)."""
+    p = np.asarray(points, dtype=np.float32)
+    nxt = np.roll(p, -1, axis=0) if closed else p[1:]
+    return np.stack([p if closed else p[:-1], nxt], axis=1)
+
+
+def field_segments(loop_vertices: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Field lines of the target loop as coloured segments, or None (no or degenerate loop)."""
+    if loop_vertices is None or len(loop_vertices) < 3:
+        return None
+    from field import Loop, field_lines
+
+    try:
+        lines = field_lines(Loop(np.asarray(loop_vertices, float)), count=FIELD_LINES, max_steps=FIELD_STEPS)
+    except ValueError:
+        return None
+    segments, magnitude = lines.segments()
+    if not len(segments):
+        return None
+    log_b = np.log10(np.maximum(magnitude, 1e-30))
+    lo, hi = np.percentile(log_b, [3.0, 97.0])
+    colors = palette((log_b - lo) / max(hi - lo, 1e-9))
+    return segments.astype(np.float32), colors
+
+
+class TimelineScene:
+    """Scene nodes of the timeline on ``server.scene`` (shared by every browser)."""
+
+    def __init__(self, server: viser.ViserServer, root: str = "/timeline", rope_radius: float = 0.004) -> None:
+        self.server = server
+        scene = server.scene
+        self.root = scene.add_frame(root, show_axes=False, visible=False)
+        zero = np.zeros((1, 2, 3), np.float32)
+        self.rope = scene.add_line_segments(f"{root}/rope", zero, ROPE_RF.astype(np.uint8), thickness=2 * rope_radius)
+        self.ring = scene.add_line_segments(f"{root}/ring", zero, RING_COLOR, thickness=0.007)
+        self.target = scene.add_line_segments(f"{root}/target", zero, TARGET_COLOR, thickness=4.0,
+                                              thickness_units="screen", visible=False)
+        self.lines = scene.add_line_segments(f"{root}/field_lines", zero, (0, 0, 0), thickness=1.5,
+                                             thickness_units="screen", visible=False)
+        self.path_done = scene.add_line_segments(f"{root}/path/done", zero, PATH_DONE, thickness=3.5,
+                                                 thickness_units="screen", visible=False)
+        self.path_todo = scene.add_line_segments(f"{root}/path/todo", zero, PATH_TODO, thickness=2.0,
+                                                 thickness_units="screen", visible=False)
+        self.hands = {s: scene.add_icosphere(f"{root}/hands/{s}", radius=0.009, color=OPEN_COLOR, opacity=0.8)
+                      for s in SIDES}
+        self.fixture = scene.add_icosphere(f"{root}/fixture", radius=0.007, color=FIXTURE_COLOR, visible=False)
+        self.end_labels = {e: scene.add_label(f"{root}/labels/{e}", e, font_screen_scale=0.8) for e in ("R0", "Rf")}
+        self._rope_colors: np.ndarray | None = None
+        self._hand_closed = {s: None for s in SIDES}
+
+    @property
+    def visible(self) -> bool:
+        return bool(self.root.visible)
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self.root.visible = bool(value)
+
+    def _colors_for(self, n_segments: int) -> np.ndarray:
+        if self._rope_colors is None or len(self._rope_colors) != n_segments:
+            f = np.linspace(0.0, 1.0, n_segments + 1)[:, None]
+            c = ((1 - f) * ROPE_R0 + f * ROPE_RF).astype(np.uint8)
+            self._rope_colors = np.stack([c[:-1], c[1:]], axis=1)
+        return self._rope_colors
+
+    def show(self, recording: Recording, state: TimelineState) -> None:
+        """Draw ``state``: computed first, assigned in one atomic block."""
+        rope = polyline(state.rope)
+        rope_colors = self._colors_for(len(rope))
+        ring = polyline(state.ring, closed=True)
+        target = None if state.target is None else polyline(state.target, closed=True)
+        field = field_segments(state.target)
+        done = todo = None
+        row = recording.rows[state.step] if state.step is not None else None
+        if row is not None and row.action == "insertion" and row.arm in SIDES:
+            times, hand = recording.times, recording.hands[row.arm]
+            lo = int(np.searchsorted(times, row.start - 1e-9, side="left"))
+            hi = int(np.searchsorted(times, row.end + 1e-9, side="right"))
+            cut = min(max(int(np.searchsorted(times, state.time, side="right")), lo), hi)
+            now = state.hands[row.arm][None]
+            done = polyline(np.vstack([hand[lo:cut], now])) if cut > lo else None
+            todo = polyline(np.vstack([now, hand[cut:hi]])) if hi > cut else None
+        fixture = None if state.fixed is None else state.rope[state.fixed]
+
+        with self.server.atomic():
+            self.rope.points = rope
+            self.rope.colors = rope_colors
+            self.ring.points = ring
+            self.end_labels["R0"].position = state.rope[0] + (0, 0, 0.012)
+            self.end_labels["Rf"].position = state.rope[-1] + (0, 0, 0.012)
+            if target is not None:
+                self.target.points = target
+            self.target.visible = target is not None
+            if field is not None:
+                self.lines.points, self.lines.colors = field
+            self.lines.visible = field is not None
+            for handle, segs in ((self.path_done, done), (self.path_todo, todo)):
+                if segs is not None and len(segs):
+                    handle.points = segs
+                handle.visible = segs is not None and len(segs) > 0
+            for side in SIDES:
+                self.hands[side].position = state.hands[side]
+                closed = state.held[side] is not None
+                if self._hand_closed[side] != closed:
+                    self._hand_closed[side] = closed
+                    self.hands[side].color = CLOSED_COLOR if closed else OPEN_COLOR
+            if fixture is not None:
+                self.fixture.position = fixture
+            self.fixture.visible = fixture is not None

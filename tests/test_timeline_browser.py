@@ -1,0 +1,115 @@
+"""Timeline panel in a real browser: headless Debian chromium (playwright) against the app with
+the panel (``python -m app.timeline.demo``, until ``knotfield serve`` wires it in)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from app.screenshot import CHROMIUM, CHROMIUM_ARGS
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not Path(CHROMIUM).exists(), reason=f"Debian chromium is not installed at {CHROMIUM}"),
+]
+sync_api = pytest.importorskip("playwright.sync_api")
+
+ROOT = Path(__file__).resolve().parents[1]
+SERVE = [sys.executable, "-m", "app.cli", "serve"]
+STEP_7 = "7 Arm 1 passes R0 through the rope loop"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def url():
+    port = free_port()
+    process = subprocess.Popen([*SERVE, "--port", str(port)], cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 90
+    for line in process.stdout:
+        if "ready" in line or time.time() > deadline:
+            break
+    assert process.poll() is None, "the app exited"
+    yield f"http://127.0.0.1:{port}"
+    process.terminate()
+    process.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def page(url):
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        context = browser.new_context(viewport={"width": 1280, "height": 900}, accept_downloads=True)
+        page = context.new_page()
+        page.goto(url)
+        page.get_by_text("Knot timeline").first.wait_for(timeout=60_000)
+        yield page
+        context.close()
+        browser.close()
+
+
+def row_input(page, label: str, kind: str = "input"):
+    """The input (or ``[role=slider]``) in the GUI row labelled ``label``."""
+    inner = "//input" if kind == "input" else '//*[@role="slider"]'
+    return page.locator(f'xpath=//label[normalize-space(text())="{label}"]/ancestor::div[.{inner}][1]{inner}').first
+
+
+def select(page, label: str, option: str, exact: bool = True) -> None:
+    row_input(page, label).click()
+    page.get_by_role("option", name=option, exact=exact).first.click()
+
+
+def highlighted(page) -> list[str]:
+    return [t.strip() for t in page.locator("td strong").all_inner_texts() if "▶" in t]
+
+
+def test_tie_3_1_scrub_to_step_7_and_export(page):
+    select(page, "Knot", "3_1 trefoil")
+    page.get_by_role("button", name="Run", exact=True).click()
+    badge = page.get_by_text("3_1 trefoil: ").first  # "verified" or a clear failure message
+    badge.wait_for(timeout=180_000)
+    outcome = badge.inner_text()
+
+    select(page, "Go to step", f"{STEP_7} · insertion", exact=False)
+    deadline = time.time() + 20
+    while time.time() < deadline and highlighted(page) != [f"▶ {STEP_7}"]:
+        time.sleep(0.2)
+    assert highlighted(page) == [f"▶ {STEP_7}"]
+    slider = row_input(page, "Time [s]", kind="slider")
+    before = float(slider.get_attribute("aria-valuenow"))
+    slider.focus()
+    slider.press("ArrowRight")  # one control tick later: still step 7
+    deadline = time.time() + 10
+    while time.time() < deadline and float(slider.get_attribute("aria-valuenow")) == before:
+        time.sleep(0.1)
+    assert float(slider.get_attribute("aria-valuenow")) > before
+    time.sleep(0.5)
+    assert highlighted(page) == [f"▶ {STEP_7}"]
+    assert page.get_by_text("insertion target: the rope's own loop").first.is_visible()
+
+    with page.expect_download(timeout=60_000) as download:
+        page.get_by_role("button", name="Export run (JSON)").click()
+    data = json.loads(Path(download.value.path()).read_text())
+    from app.timeline.recording import Recording
+
+    run = Recording.from_export(data)  # validates the whole file
+    assert run.knot == "3_1" and data["knot"] == "3_1"
+    assert any(r.step == "7" and r.action == "insertion" for r in run.rows)
+    assert set(data) >= {"knot", "identified", "success", "steps", "joint_trajectory", "hand_paths",
+                         "rope_final", "rope_states", "timeline"}
+    with page.expect_download(timeout=60_000) as download:
+        page.get_by_role("button", name="Export steps (CSV)").click()
+    assert Path(download.value.path()).read_text().startswith("index,step,name,action")
+
+    assert outcome == "3_1 trefoil: verified", f"the trefoil was not verified: {outcome}"
