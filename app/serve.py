@@ -59,7 +59,6 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
     try:
         app = App(server, robot)
         from .robot_panel import add_robot_panel
-
         from .timeline import add_timeline_panel
 
         app.robot_panel = add_robot_panel(server, lambda: robot.to_cfg(app.state.snapshot().q), url=robot_url,
