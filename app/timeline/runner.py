@@ -37,7 +37,7 @@ class RunSettings:
     knot: str = "3_1"
     disturbance: str = "none"
     value: float = 0.0
-    turn_base: bool = False
+    turn_base: bool = True
     seed: int = 0
 
     def disturb(self):
