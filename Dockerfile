@@ -9,6 +9,8 @@ FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 PIP_NO_CACHE_DIR=1 NUMBA_CACHE_DIR=/opt/knotfield/numba-cache
 WORKDIR /opt/knotfield
+# libgomp: numba's OpenMP threading layer, as on the development machines.
+RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 && rm -rf /var/lib/apt/lists/*
 COPY pyproject.toml README.md ./
 COPY field field
 COPY robots robots

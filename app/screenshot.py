@@ -16,7 +16,7 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-background-networking", "--disable-c
                  "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
-def capture(url: str, out: Path, width: int = 1280, height: int = 800, settle: float = 6.0) -> None:
+def capture(url: str, out: Path, width: int = 1680, height: int = 900, settle: float = 6.0) -> None:
     """Open ``url`` and save a screenshot of the page to ``out``."""
     from playwright.sync_api import sync_playwright
 
