@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import collections
 import time
-import traceback
 
 import numpy as np
 import viser
@@ -17,6 +16,7 @@ import viser
 from robots.reachability import FRONT_LOOP_CENTRE
 
 from . import export
+from .guard import guarded
 from .gui import Panels
 from .live import Motion
 from .scene import Scene
@@ -80,15 +80,7 @@ class App:
     def guarded(self, callback):
         """``callback(event)`` with any error reported to ``event.client`` as a notification."""
 
-        def run(event) -> None:
-            try:
-                callback(event)
-            except Exception as error:
-                if not isinstance(error, ValueError):
-                    traceback.print_exc()
-                self.notify(getattr(event, "client", None), "Not applied", str(error), error=True)
-
-        return run
+        return guarded(callback, self.notify)
 
     def notify(self, client, title: str, body: str, error: bool = False) -> None:
         """A notification for ``client`` (kept in :attr:`messages` too; None: log only)."""

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import math
 import threading
-import traceback
 from collections.abc import Callable
 
 import numpy as np
 import viser
 
+from ..guard import guarded
 from .player import Player
 from .recording import Recording, knot_label, step_title
 from .runner import DISTURBANCES, Runner, RunSettings
@@ -173,15 +173,7 @@ class TimelinePanel:
         self.upload.on_upload(g(lambda e: self.load_upload(e.client, e.target.value.content)))
 
     def _guarded(self, callback):
-        def run(event) -> None:
-            try:
-                callback(event)
-            except Exception as error:
-                if not isinstance(error, ValueError):
-                    traceback.print_exc()
-                self.notify(getattr(event, "client", None), "Not applied", str(error), error=True)
-
-        return run
+        return guarded(callback, self.notify)
 
     def notify(self, client, title: str, body: str, error: bool = False, color: str | None = None) -> None:
         """A notification for ``client`` (kept in :attr:`messages`; None: log only)."""

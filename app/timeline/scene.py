@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
+from ..scene import log_colors
 from .recording import SIDES, Recording, TimelineState
 
 ROPE_R0 = np.array([150, 20, 30], np.float64)  # rope colour at R0 ...
@@ -22,19 +23,8 @@ PATH_TODO = (170, 170, 170)
 OPEN_COLOR = (150, 150, 150)
 CLOSED_COLOR = (20, 190, 60)
 FIXTURE_COLOR = (230, 0, 230)
-# Field-line palette, weak -> strong |B| (log scale).
-_PALETTE = np.array([(40, 20, 90), (30, 120, 150), (90, 200, 100), (250, 225, 40)], np.float64)
-FIELD_LINES = 14
+FIELD_LINES = 14  # fewer than the main scene: the knot scene is small and replays fast
 FIELD_STEPS = 240
-
-
-def palette(t: np.ndarray) -> np.ndarray:
-    x = np.clip(t, 0.0, 1.0) * (len(_PALETTE) - 1)
-    i = np.minimum(x.astype(int), len(_PALETTE) - 2)
-    f = (x - i)[..., None]
-    return ((1 - f) * _PALETTE[i] + f * _PALETTE[i + 1]).astype(np.uint8)
-
-
 def polyline(points: np.ndarray, closed: bool = False) -> np.ndarray:
     """Segments (S, 2, 3) joining consecutive ``points`` (and the last to the first when ``closed``)."""
     p = np.asarray(points, dtype=np.float32)
@@ -55,9 +45,7 @@ def field_segments(loop_vertices: np.ndarray | None) -> tuple[np.ndarray, np.nda
     segments, magnitude = lines.segments()
     if not len(segments):
         return None
-    log_b = np.log10(np.maximum(magnitude, 1e-30))
-    lo, hi = np.percentile(log_b, [3.0, 97.0])
-    colors = palette((log_b - lo) / max(hi - lo, 1e-9))
+    colors, _, _ = log_colors(magnitude)  # the main scene's log-|B| colours
     return segments.astype(np.float32), colors
 
 
