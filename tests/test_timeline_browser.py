@@ -1,62 +1,33 @@
-"""Timeline panel in a real browser: headless Debian chromium (playwright) against the app with
-the panel (``python -m app.timeline.demo``, until ``knotfield serve`` wires it in)."""
+"""Timeline panel in a real browser: headless Debian chromium (playwright) against a real
+``knotfield serve`` (fixtures in conftest.py)."""
 
 from __future__ import annotations
 
 import json
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from app.screenshot import CHROMIUM, CHROMIUM_ARGS
+from app.screenshot import CHROMIUM
 
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not Path(CHROMIUM).exists(), reason=f"Debian chromium is not installed at {CHROMIUM}"),
 ]
-sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright: pip install '.[test]'")
 
-ROOT = Path(__file__).resolve().parents[1]
-SERVE = [sys.executable, "-m", "app.cli", "serve"]
 STEP_7 = "7 Arm 1 passes R0 through the rope loop"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
-def url():
-    port = free_port()
-    process = subprocess.Popen([*SERVE, "--port", str(port)], cwd=ROOT, stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 90
-    for line in process.stdout:
-        if "ready" in line or time.time() > deadline:
-            break
-    assert process.poll() is None, "the app exited"
-    yield f"http://127.0.0.1:{port}"
-    process.terminate()
-    process.wait(timeout=10)
-
-
-@pytest.fixture(scope="module")
-def page(url):
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        context = browser.new_context(viewport={"width": 1280, "height": 900}, accept_downloads=True)
-        page = context.new_page()
-        page.goto(url)
-        page.get_by_text("Knot timeline").first.wait_for(timeout=60_000)
-        yield page
-        context.close()
-        browser.close()
+def page(browser, url):
+    context = browser.new_context(viewport={"width": 1280, "height": 900}, accept_downloads=True)
+    page = context.new_page()
+    page.goto(url)
+    page.get_by_text("Knot timeline").first.wait_for(timeout=60_000)
+    yield page
+    context.close()
 
 
 def row_input(page, label: str, kind: str = "input"):
