@@ -12,7 +12,17 @@ translation of amplitude A [m] (0..0.05) with a small rotation.
 Step 6 turns the base (6.1) by default; ``--twist`` uses the arms' twist (6.2)
 instead. In step 7 a fixture (standing in for the helper who held the
 crossing in the paper's NAO trefoil) pinches the rope loop's crossing (and,
-for more than one turn, the legs' twists) until the end.
+for more than one turn, the legs' twists) until the end; 7_3's second step 7
+keeps that same hold.
+
+Ring disturbances ``--disturb``: the unknot, 3_1 and 4_1 succeed with
+``wave-perpendicular:0.2``, ``wave-parallel:0.2`` (the paper's 1/5) and
+``motion:0.01``, 5_2 with ``wave-perpendicular:0.2`` and ``motion:0.01``, 7_3
+with ``wave-perpendicular:0.2`` (its rope then comes within 0.31 diameters of
+itself); 5_2 with ``wave-parallel:0.2`` and 7_3 with ``wave-parallel:0.2`` or
+``motion:0.01`` lose a tail and fail. A grasp whose rope end the moving ring
+carries out of reach moves the base again (rate limited) once it stops getting
+closer; a hand backing off after a release stops where the arm gets no further.
 """
 
 from __future__ import annotations

@@ -86,7 +86,7 @@ def test_open_rope_is_closed_far_away():
 
 
 def test_topoly_agrees_on_trefoil():
-    topoly = pytest.importorskip("topoly")
+    pytest.importorskip("topoly")
     from robots.knotting.identify import topoly_name
 
     t = np.linspace(0, 2 * np.pi, 120, endpoint=False)

@@ -3,7 +3,6 @@
 import pytest
 
 from robots.knotting import RECIPES, recipe, tie
-from robots.knotting.recipes import Recipe
 from robots.knotting.runner import Disturbance
 
 
@@ -62,19 +61,32 @@ def test_step_6_by_twist_or_turn_base_completes(robot, turn_base):
         assert 0.0 < result.max_turn_rate <= result.scene.spec.turn_speed + 1e-9
 
 
-@pytest.mark.parametrize("disturb", ["wave-perpendicular:0.2", "wave-parallel:0.2"])
-def test_unknot_with_the_papers_wave_disturbance(robot, disturb):
+@pytest.mark.parametrize("disturb", ["wave-perpendicular:0.2", "wave-parallel:0.2", "motion:0.01"])
+def test_unknot_with_the_papers_ring_disturbances(robot, disturb):
     result = tie("0_1", robot=robot, disturb=Disturbance.parse(disturb))
     assert result.success and result.identity.name == "0_1"
 
 
-NOT_YET = pytest.mark.xfail(
-    strict=True, reason="7_3 (three turns, two passes): the second pass through the rope loop is made, but the "
-                        "short free tails slip out of a wrap during the hand-overs of steps 9/10 and the run ends "
-                        "as 5_2 (see robots/knotting/tree.py)")
+@pytest.mark.parametrize("disturb", ["wave-perpendicular:0.2", "wave-parallel:0.2", "motion:0.01"])
+def test_trefoil_with_the_papers_ring_disturbances(robot, disturb):
+    """Waves of amplitude/radius 1/5 "must always succeed"; the ring keeps moving through all ten steps."""
+    result = tie("3_1", robot=robot, disturb=Disturbance.parse(disturb), max_time=60)
+    assert result.success and result.identity.name == "3_1", [(s.step, s.condition) for s in result.steps]
+    spec = result.scene.world.spec
+    assert result.min_self_distance > 1.2 * spec.radius
+    assert result.max_stretch < 1.6
 
 
-@pytest.mark.parametrize("knot", ["3_1", "4_1", "5_2", pytest.param("7_3", marks=NOT_YET)])
+@pytest.mark.parametrize("knot, disturb", [("4_1", "wave-parallel:0.2"), ("4_1", "motion:0.01"), ("5_2", "motion:0.01")])
+def test_twist_knots_with_a_disturbed_ring(robot, knot, disturb):
+    result = tie(knot, robot=robot, disturb=Disturbance.parse(disturb), max_time=60)
+    assert result.success and result.identity.name == knot, [(s.step, s.condition) for s in result.steps]
+    spec = result.scene.world.spec
+    assert result.min_self_distance > 1.2 * spec.radius
+    assert result.max_stretch < 1.6
+
+
+@pytest.mark.parametrize("knot", ["3_1", "4_1", "5_2", "7_3"])
 def test_recipe_ties_the_requested_knot(robot, knot):
     """The knot comes from the simulated rope: turns of the base, fixture at the crossing, field insertion."""
     result = tie(knot, robot=robot, max_time=60)

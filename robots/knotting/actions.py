@@ -17,16 +17,18 @@ Before the field phase an insertion with an ``entry`` side first goes to a
 start point on that side (round the loop's rim if the hand is on the other
 side, so it never passes through the loop on the way) and, with ``reach``,
 moves the base (rate limited) so the loop sits where the arm reaches.
-Grasp can likewise move the base for reach, go round the rope when the
-straight way would sweep through it (``detour``), and draw both held ends out
-of the knot along their own directions after closing (``pull``).
+Grasp can likewise move the base for reach (again, when the rope end moves
+away and the hand has got no closer for ``restall`` seconds, e.g. a disturbed
+ring shaking it), go round the rope when the straight way would sweep through
+it (``detour``), and draw both held ends out of the knot along their own
+directions after closing (``pull``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import py_trees
@@ -103,7 +105,7 @@ class Action(py_trees.behaviour.Behaviour):
 
 
 def reposition_base(scene: Scene, side: str, point: np.ndarray, reach: tuple[float, float],
-                    approach: "ApproachLoop | None" = None, ride: bool = False) -> np.ndarray | None:
+                    approach: ApproachLoop | None = None, ride: bool = False) -> np.ndarray | None:
     """Send the base (rate limited) where ``point`` sits at torso (``reach[0]``, +-``reach[1]``) for ``side``.
 
     The yaw is kept. With ``ride``, returns the other hand's torso-frame
@@ -155,13 +157,15 @@ class Grasp(Action):
 
     def __init__(self, name, scene, step, arm, log, target: str = "Rf", tolerance: float = 0.004,
                  lift: tuple[float, float, float] | None = None, reach: tuple[float, float] | None = None,
-                 base: "ApproachLoop | None" = None, detour: bool = False, clearance: float = 0.015,
-                 clearance_out: float = 0.04, pull: float = 0.0, soft: bool = False, **kw) -> None:
+                 base: ApproachLoop | None = None, detour: bool = False, clearance: float = 0.015,
+                 clearance_out: float = 0.04, pull: float = 0.0, soft: bool = False, restall: float = 0.5,
+                 **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.target, self.tolerance, self.lift = target, tolerance, lift
         self.reach, self.base = reach, base
         self.detour, self.clearance, self.clearance_out = detour, clearance, clearance_out
         self.pull, self.soft = pull, soft
+        self.restall = restall
 
     def start(self) -> None:
         self.closed = False
@@ -170,6 +174,7 @@ class Grasp(Action):
         self.moved = False
         self.via = None
         self.last_x = None
+        self.stall, self.best = 0, float("inf")
         if self.soft:
             self.scene.world.hand_contact(self.arm, False)
 
@@ -221,8 +226,19 @@ class Grasp(Action):
                     self.last_x = None
                 return Status.RUNNING
             self.scene.refs[side] = point
-            if np.linalg.norm(self.scene.hand(side) - point) < self.tolerance:
-                other = self.scene.holder(self.target)
+            x = self.scene.hand(side)
+            if self.reach is not None:  # the end moved out of reach (e.g. the disturbed ring shook it): again
+                gap = float(np.linalg.norm(x - point))
+                if gap < self.best - 1e-3:
+                    self.best, self.stall = gap, 0
+                else:
+                    self.stall += 1
+                if self.stall * self.scene.spec.control_dt > self.restall:  # no progress for restall [s]
+                    self.stall, self.best = 0, float("inf")
+                    base = self.scene.robot.base_pose
+                    if np.linalg.norm(self.scene.base_ref[:2] - np.array([base.x, base.y])) < 1e-3:
+                        reposition_base(self.scene, side, point, self.reach, self.base)
+            if np.linalg.norm(x - point) < self.tolerance:
                 self.scene.world.grasp(side, index)
                 self.closed = True
                 if self.soft:
@@ -266,6 +282,7 @@ class Release(Action):
 
     def start(self) -> None:
         self.opened = False
+        self.best, self.still = float("inf"), 0
 
     def run(self) -> Status:
         side = self.arm
@@ -278,7 +295,13 @@ class Release(Action):
                 return Status.SUCCESS
             self.goal = self.scene.hand(side) + np.asarray(self.away, float)
         self.scene.refs[side] = self.goal
-        if np.linalg.norm(self.scene.hand(side) - self.goal) < 0.003:
+        gap = float(np.linalg.norm(self.scene.hand(side) - self.goal))
+        if gap < self.best - 5e-4:
+            self.best, self.still = gap, 0
+        else:
+            self.still += 1
+        # backed off: there, or as far as the arm gets (no closer for 0.3 s)
+        if gap < 0.003 or self.still * self.scene.spec.control_dt > 0.3:
             self.condition = "gripper opened, backed off"
             return Status.SUCCESS
         return Status.RUNNING
@@ -418,6 +441,14 @@ class Insertion(Action):
     reversed current and stops ``standoff`` [m] before the loop's plane.
     Switching: the hand passed through the loop's spanning surface (solid
     angle jump) and |B| has since dropped ``hysteresis`` below its peak.
+
+    Going to the entry side round the rim (``plan_detour``), the hand keeps
+    ``rim`` [m] outside the loop's largest radius, on the hand's side
+    (``rim_side="hand"``) or on the side away from the robot (``"away"``,
+    where the arm reaches). With ``rigid_staging`` false the hand yields to
+    the rope's tension until the field phase starts (it moves on from a
+    waypoint it stalls at for 0.3 s); the field phase is always followed as
+    it is.
     """
 
     action = "insertion"
@@ -425,9 +456,11 @@ class Insertion(Action):
     def __init__(self, name, scene, step, arm, log, end: str = "Rf", target: str = "ring",
                  params: InsertionParams | None = None, hysteresis: float = 0.3, standoff: float = 0.03,
                  receiver: bool = True, reverse: bool = False, entry=None, approach: float = 0.06,
-                 reach: tuple[float, float] | None = None, base: "ApproachLoop | None" = None, **kw) -> None:
+                 reach: tuple[float, float] | None = None, base: ApproachLoop | None = None, rim: float = 0.02,
+                 rim_side: str = "hand", rigid_staging: bool = True, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.reach, self.base = reach, base
+        self.reach, self.base, self.rim, self.rim_side = reach, base, rim, rim_side
+        self.rigid_staging = rigid_staging
         self.end, self.target, self.hysteresis, self.standoff = end, target, hysteresis, standoff
         self.receiver, self.reverse = receiver, reverse
         self.params = params
@@ -452,7 +485,9 @@ class Insertion(Action):
         self.detour = None
         self.base_goal = None
         self.other_local = None
-        self.scene.rigid.add(self.side)  # the field's path is followed as it is (no yielding to the rope)
+        self.last_x, self.stall = None, 0
+        if self.rigid_staging or self.staged:
+            self.scene.rigid.add(self.side)  # the field's path is followed as it is (no yielding to the rope)
 
     def _done(self, status: Status) -> Status:
         self.scene.rigid.discard(self.side)
@@ -482,10 +517,13 @@ class Insertion(Action):
             return []
         radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
         side = x - plane.centroid
+        if self.rim_side == "away":  # round the rim on the far side from the robot (where the arm reaches)
+            pose = self.scene.robot.base_pose
+            side = plane.centroid - np.array([pose.x, pose.y, plane.centroid[2]])
         side -= (side @ n) * n
         norm = float(np.linalg.norm(side))
         self.side_dir = side / norm if norm > 1e-9 else plane.axis1
-        rim = radius + 0.02
+        rim = radius + self.rim
         return [(rim, h), (rim, self.approach)]
 
     def waypoint(self, loop: Loop, offsets: tuple[float, float]) -> np.ndarray:
@@ -519,11 +557,16 @@ class Insertion(Action):
                 self.detour = self.plan_detour(loop, x)
             goal = self.start_point(loop) if not self.detour else self.waypoint(loop, self.detour[0])
             self.scene.refs[side] = goal
-            if np.linalg.norm(x - goal) < 0.006:
+            stalled = self.last_x is not None and np.linalg.norm(x - self.last_x) < 1e-4
+            self.last_x = x
+            self.stall = self.stall + 1 if stalled and not self.rigid_staging else 0
+            if np.linalg.norm(x - goal) < 0.006 or self.stall * self.scene.spec.control_dt > 0.3:
+                self.stall = 0
                 if self.detour:
                     self.detour.pop(0)
                 else:
                     self.staged = True
+                    self.scene.rigid.add(side)
             return Status.RUNNING
         if self.orient is None:  # current direction: field at the hand points through the loop away from it
             plane = loop.plane()

@@ -173,7 +173,7 @@ def alexander_polynomial(closed, rotation: np.ndarray | None = None) -> tuple[tu
         return k % n
 
     rows = []
-    for c, (over, under, sign) in enumerate(cross):
+    for c, (over, _under, sign) in enumerate(cross):
         k = rank[c]
         incoming, outgoing, o = (k - 1) % n, k, arc_at(over)
         rows.append((o, incoming, outgoing, sign))
@@ -217,8 +217,8 @@ def identify(points, closed: bool = False, directions: int = 3, seed: int = 0,
     return KnotIdentity(KNOT_TABLE.get(poly, "unknown"), poly, det, n_cross)
 
 
-def topoly_name(points, closed: bool = False) -> str:
-    """topoly's name for the curve (the most probable one), closed far away here first."""
+def topoly_name(points, closed: bool = False, closure: str = "radial") -> str:
+    """topoly's name for the curve (the most probable one), closed far away here first (as :func:`identify`)."""
     import topoly
 
     curve = _points(points) if closed else close_far_away(points, mode=closure)

@@ -24,10 +24,13 @@ class Recipe:
     Attributes:
         knot: Knot name ("0_1" for the unknot, "3_1", ...).
         steps: Paper step numbers in execution order (1 first).
+        layout: Changes to the scene's :class:`~.scene.SceneSpec` this knot needs, as (field, value)
+            pairs (7_3: a longer R0 leg, the slack its second wrap takes up).
     """
 
     knot: str
     steps: tuple[int, ...]
+    layout: tuple[tuple[str, float], ...] = ()
 
     @property
     def twists(self) -> int:
@@ -45,7 +48,7 @@ RECIPES: dict[str, Recipe] = {
     "3_1": Recipe("3_1", (1, 2, 3, 4, 5, 6, 7, 8, 9, 10)),
     "4_1": Recipe("4_1", (1, 2, 3, 4, 5, 6, 6, 7, 8, 9, 10)),
     "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10)),
-    "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10)),
+    "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), layout=(("r0_extra", 0.06),)),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 

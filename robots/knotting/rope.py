@@ -115,7 +115,7 @@ class RopeWorld:
     # ------------------------------------------------------------ building
     @classmethod
     def build(cls, rope_points: np.ndarray, ring_vertices: np.ndarray, spec: RopeSpec = RopeSpec(),
-              hands: dict[str, np.ndarray] | None = None) -> "RopeWorld":
+              hands: dict[str, np.ndarray] | None = None) -> RopeWorld:
         """Compile the world with the rope initially along ``rope_points (vertices, 3)`` [m]."""
         pts = np.asarray(rope_points, dtype=float)
         if pts.shape != (spec.vertices, 3):
@@ -161,8 +161,12 @@ class RopeWorld:
 </mujoco>"""
         model = mujoco.MjModel.from_xml_string(xml)
         data = mujoco.MjData(model)
-        mocap = lambda name: int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)])
-        eq_id = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, name)
+        def mocap(name: str) -> int:
+            return int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)])
+
+        def eq_id(name: str) -> int:
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, name)
+
         grasp_eq = {h: [eq_id(f"grasp_{h}_{i}") for i in range(spec.vertices)] for h in HANDS}
         fixture_eq = [eq_id(f"fix_{i}") for i in range(spec.vertices)]
         for e in grasp_eq["left"] + grasp_eq["right"] + fixture_eq:

@@ -11,18 +11,17 @@ from __future__ import annotations
 
 import json
 import time as _time
-from dataclasses import asdict, dataclass, field
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
 
-import numpy as np
-import py_trees
 from py_trees.common import Status
 
 from field import Loop, deformations
 
 from .actions import StepRecord
 from .identify import KnotIdentity, identify, ring_passes
-from .recipes import Recipe, recipe as get_recipe
+from .recipes import Recipe
+from .recipes import recipe as get_recipe
 from .rope import RopeSpec
 from .scene import Scene, SceneSpec
 from .tree import build_tree, render, statuses
@@ -41,7 +40,7 @@ class Disturbance:
     value: float
 
     @classmethod
-    def parse(cls, text: str) -> "Disturbance":
+    def parse(cls, text: str) -> Disturbance:
         kinds = ("wave-perpendicular", "wave-parallel", "motion")
         kind, sep, value = text.partition(":")
         if kind not in kinds or not sep:
@@ -132,7 +131,7 @@ class TieResult:
 
 
 def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base: bool = True,
-        drop_at: float | None = None, max_time: float = 120.0, scene_spec: SceneSpec = SceneSpec(),
+        drop_at: float | None = None, max_time: float = 120.0, scene_spec: SceneSpec | None = None,
         rope_spec: RopeSpec = RopeSpec(), robot=None, on_tick: Callable[[Scene, dict], None] | None = None
         ) -> TieResult:
     """Tie ``knot`` in simulation and identify what was tied.
@@ -145,9 +144,12 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
             for the arms to swap them); otherwise 6.1 fails and 6.2 (twist) runs.
         drop_at: Force the inserting hand to drop the rope this long [s] into step 3.
         max_time: Give up after this much simulated time [s].
+        scene_spec: The scene; by default :class:`SceneSpec` with the recipe's ``layout`` changes.
     """
     wall = _time.perf_counter()
     rcp: Recipe = get_recipe(knot)
+    if scene_spec is None:
+        scene_spec = replace(SceneSpec(), **dict(rcp.layout))
     scene = Scene.create(scene_spec, rope_spec, robot)
     if disturb is not None:
         scene.ring_provider = disturb.provider(scene.ring(), scene_spec.control_dt)

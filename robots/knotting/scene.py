@@ -18,8 +18,8 @@ Every control tick (``control_dt`` [s]) the actions write hand references
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -55,6 +55,8 @@ class SceneSpec:
             further along the rope (a force-limited grip).
         loop_entry: Side from which R0 enters the rope's own loop in step 7 (world direction) after an
             odd number of turns of step 6; the opposite side after an even number.
+        r0_extra: Extra length [m] of the R0 leg (it bulges out, -y, above the ring); 0 for the
+            standard lasso. 7_3's second wrap of R0 round the loop needs the slack.
     """
 
     ring_center: tuple[float, float, float] = (0.14, -0.02, 0.45)
@@ -70,6 +72,7 @@ class SceneSpec:
     turn_sign: float = -1.0
     yield_stretch: float = 1.15
     loop_entry: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    r0_extra: float = 0.0
 
     def hold(self, side: str) -> tuple[float, float, float]:
         """Where ``side`` holds its rope end before step 6 [m] (either side of the neck)."""
@@ -91,7 +94,11 @@ def initial_rope(spec: SceneSpec, spacing: float = 0.0125) -> np.ndarray:
     cx, cy, cz = spec.ring_center
     zn, r = spec.neck_height, spec.eye_radius
     h = spec.hold_offset
-    ctrl = [(cx, cy - 0.9 * h, spec.hold_height - 0.01), (cx + 0.01, cy - 0.5 * h, 0.5 * (spec.hold_height + zn)),
+    e = spec.r0_extra
+    ctrl = [(cx, cy - 0.9 * h, spec.hold_height - 0.01)]
+    if e > 0:  # a longer R0 leg: it bulges out (-y) above the ring before coming down through it
+        ctrl.append((cx + 0.015, cy - 0.9 * h - e, spec.hold_height - 0.005))
+    ctrl += [(cx + 0.01, cy - 0.5 * h, 0.5 * (spec.hold_height + zn)),
             (cx + 0.012, cy - 0.004, zn + 0.006)]
     for a in np.linspace(-0.5 * math.pi, 1.5 * math.pi, 13)[2:-2]:
         ctrl.append((cx + r * math.cos(a), cy + r + r * math.sin(a), zn))
@@ -182,11 +189,11 @@ class Scene:
     base_log: list[tuple[float, float, float]] = field(default_factory=list)
     rope_log: list[np.ndarray] = field(default_factory=list)
     rope_every: int = 25
-    hooks: list[Callable[["Scene"], None]] = field(default_factory=list)
+    hooks: list[Callable[[Scene], None]] = field(default_factory=list)
 
     @classmethod
     def create(cls, spec: SceneSpec = SceneSpec(), rope: RopeSpec | None = None, robot=None,
-               ring_provider: Callable[[int], Loop] | None = None) -> "Scene":
+               ring_provider: Callable[[int], Loop] | None = None) -> Scene:
         """Build the world and place the robot's hands where its neutral arms put them."""
         if robot is None:
             from robots import load_nao

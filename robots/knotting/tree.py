@@ -25,26 +25,33 @@ through that loop with the field controller (target: the sub-chain between
 the crossing's vertices, at its current positions every tick), from above
 after an odd number of turns and from below after an even one (going round
 the loop's rim first): the clasp plus n half twists make the twist knots
-3_1 (n=1), 4_1 (n=2), 5_2 (n=3); two passes after three turns are meant to
-give 7_3 (not reached yet: R0 and Rf's tails slip in steps 9/10).
+3_1 (n=1), 4_1 (n=2), 5_2 (n=3). 7_3 makes a second pass after three turns
+(7 8 9 again): R0 goes round the loop's rim (on the side away from the robot,
+where the arm reaches) and through the loop the same way again, so it wraps the
+loop twice (the clasp's two crossings become four: Conway 3 4, i.e. 7_3). The
+wrap needs slack, so 7_3's recipe lays the rope with a longer R0 leg
+(``SceneSpec.r0_extra``).
 
 Fixture (the helper's hand of the paper's NAO trefoil): at the start of
 step 7 it pinches the crossing (both strands, one vertex either side) and,
 for more than one turn, every place where the two legs outside the loop
 touch (the twists, which a released end would otherwise unwind); it holds
-them where they are until the end of the run.
+them where they are until the end of the run. A second step 7 (7_3) keeps
+exactly that hold (the crossing and the twists; it does not pinch the first
+wrap, whose tail must slide).
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from .actions import (OTHER, Action, ApproachLoop, Grasp, Insertion, Release, StepRecord, Twist, TurnBase,
-                      rope_crossing)
+from field import InsertionParams
+
+from .actions import OTHER, Action, ApproachLoop, Grasp, Insertion, Release, StepRecord, TurnBase, Twist, rope_crossing
 from .recipes import Recipe
 from .scene import Scene
 
@@ -62,17 +69,22 @@ class HoldCrossing(Action):
     like a second ring while R0 is passed through it. The crossing's vertex
     pair is kept in ``scene.loop_pair``: the insertion's target loop is the
     sub-chain between them, at its current vertex positions every tick.
+    With ``keep`` (a further pass) and a hold already in place, the fixture
+    keeps holding exactly what it holds.
     """
 
     action = "fixture holds crossing"
 
     def __init__(self, name, scene, step, arm, log, span: int = 1, twists: bool = True, gap: int = 3,
-                 **kw) -> None:
+                 keep: bool = False, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.span, self.twists, self.gap = span, twists, gap
+        self.span, self.twists, self.gap, self.keep = span, twists, gap, keep
 
     def run(self) -> Status:
         world = self.scene.world
+        if self.keep and world.clamped and self.scene.loop_pair is not None:
+            self.condition = f"crossing {self.scene.loop_pair[0]}-{self.scene.loop_pair[1]} held"
+            return Status.SUCCESS
         pair = rope_crossing(world.rope())
         if pair is None:
             self.condition = "no rope loop"
@@ -160,10 +172,20 @@ def build_tree(recipe: Recipe, scene: Scene, log: list[StepRecord], turn_base: b
                          enabled=lambda: turn_base, sign=spec.turn_sign),
                 Twist(f"{name}.2 twist rope", scene, "6.2", "both", log)]))
         elif step == 7:
+            again = count[7] > 1
+            # a further pass wraps R0 once more round the loop's rim, the same way through: the fixture keeps
+            # what it holds (the crossing and the twists of the first pass), R0 goes round the rim on the side
+            # away from the robot (where the arm reaches), yielding to the rope's tension until it is on the
+            # entry side, then follows the field at 0.4 of the speed (the tail slides round the first wrap)
+            fast = spec.hand_speed * spec.control_dt
             steps.append(py_trees.composites.Sequence(f"{name} pass R0", memory=True, children=[
-                HoldCrossing(f"{name} fixture", scene, "7", "fixture", log, twists=recipe.twists > 1, gap=0),
+                HoldCrossing(f"{name} fixture", scene, "7", "fixture", log, twists=recipe.twists > 1, gap=0,
+                             keep=again),
                 Dynamic(Insertion(f"{name} insert R0 through rope loop", scene, "7", "left", log, end="R0",
-                                  target="rope", entry=entry, approach=0.035, hysteresis=0.25,
+                                  target="rope", entry=entry, approach=0.03 if again else 0.035, hysteresis=0.25,
+                                  rim=0.015 if again else 0.02, rim_side="away" if again else "hand",
+                                  rigid_staging=not again,
+                                  params=InsertionParams(1.0, 1.0, 0.4 * fast) if again else None,
                                   reach=(0.14, 0.03), base=approach),
                         holder_of("R0", "left"))]))
         elif step == 8:
