@@ -158,29 +158,26 @@ def test_the_panel_drives_a_naoqi_robot_on_loopback(server):
 
 
 @pytest.mark.browser
-def test_a_real_browser_arms_and_closing_its_tab_disarms(server):
-    from app.screenshot import CHROMIUM, CHROMIUM_ARGS
+def test_a_real_browser_arms_and_closing_its_tab_disarms(server, request):
+    from app.screenshot import CHROMIUM
 
     if not Path(CHROMIUM).exists():
         pytest.skip(f"Debian chromium is not installed at {CHROMIUM}")
-    sync_api = pytest.importorskip("playwright.sync_api")
+    browser = request.getfixturevalue("browser")  # the session's chromium (tests/conftest.py)
     virtual = Virtual()
     panel = add_robot_panel(server, virtual)
     try:
-        with sync_api.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            page = browser.new_page()
-            page.goto(f"http://127.0.0.1:{server.get_port()}")
-            page.get_by_text("Real robot").first.click()
-            page.get_by_role("button", name="Arm", exact=True).click()
-            assert wait_for(lambda: panel.backend.armed, 10.0) is not None
-            virtual.q["LShoulderPitch"] = 1.25
-            assert wait_for(lambda: panel.backend.measured()["LShoulderPitch"] == 1.25, 3.0) is not None
-            page.get_by_role("button", name="Disarm", exact=True).wait_for(timeout=5_000)
-            start = time.monotonic()
-            page.close()
-            assert wait_for(lambda: not panel.backend.armed, 5.0) is not None
-            print(f"\ntab closed -> disarmed in {(time.monotonic() - start) * 1000:.0f} ms")
-            browser.close()
+        page = browser.new_page()
+        page.goto(f"http://127.0.0.1:{server.get_port()}")
+        page.get_by_text("Real robot").first.click()
+        page.get_by_role("button", name="Arm", exact=True).click()
+        assert wait_for(lambda: panel.backend.armed, 10.0) is not None
+        virtual.q["LShoulderPitch"] = 1.25
+        assert wait_for(lambda: panel.backend.measured()["LShoulderPitch"] == 1.25, 3.0) is not None
+        page.get_by_role("button", name="Disarm", exact=True).wait_for(timeout=5_000)
+        start = time.monotonic()
+        page.close()
+        assert wait_for(lambda: not panel.backend.armed, 5.0) is not None
+        print(f"\ntab closed -> disarmed in {(time.monotonic() - start) * 1000:.0f} ms")
     finally:
         panel.close()
