@@ -80,7 +80,8 @@ def test_open_rope_is_closed_far_away():
     rope = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], 1)
     closed = close_far_away(rope)
     assert len(closed) > len(rope)
-    assert np.max(np.linalg.norm(closed - rope.mean(0), axis=1)) > 5 * np.max(np.linalg.norm(rope - rope.mean(0), axis=1))
+    extent = np.max(np.linalg.norm(rope - rope.mean(0), axis=1))
+    assert np.max(np.linalg.norm(closed - rope.mean(0), axis=1)) > 5 * extent
     straight = np.stack([np.linspace(0, 1, 20), np.zeros(20), np.zeros(20)], 1)
     assert identify(straight).name == "0_1"
 

@@ -77,7 +77,8 @@ def test_trefoil_with_the_papers_ring_disturbances(robot, disturb):
     assert result.max_stretch < 1.6
 
 
-@pytest.mark.parametrize("knot, disturb", [("4_1", "wave-parallel:0.2"), ("4_1", "motion:0.01"), ("5_2", "motion:0.01")])
+@pytest.mark.parametrize("knot, disturb",
+                         [("4_1", "wave-parallel:0.2"), ("4_1", "motion:0.01"), ("5_2", "motion:0.01")])
 def test_twist_knots_with_a_disturbed_ring(robot, knot, disturb):
     result = tie(knot, robot=robot, disturb=Disturbance.parse(disturb), max_time=60)
     assert result.success and result.identity.name == knot, [(s.step, s.condition) for s in result.steps]
