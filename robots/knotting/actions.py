@@ -476,9 +476,10 @@ class Insertion(Action):
         gamma = self.scene.spec.hand_speed * self.scene.spec.control_dt
         self.p = self.params or InsertionParams(1.0, 1.0, gamma)
         self.side = self.scene.holder(self.end) or self.arm
-        self.peak = 0.0
-        self.passed = False
-        self.omega = None
+        # the field package's stopping rule, tick by tick on the loop as it is now (no wire stop: the
+        # hand may brush the rope's own loop; time-outs are the tree's business)
+        self.controller = field.InsertionController(self.p, hysteresis=self.hysteresis, wire_tolerance=0.0,
+                                                    max_steps=10**9)
         self.last_loop = None
         self.orient = None
         self.staged = self.entry is None
@@ -575,17 +576,14 @@ class Insertion(Action):
         oriented = loop if self.orient > 0 else loop.reversed()
         if self.reverse:
             oriented = oriented.reversed()
-        omega = float(np.ravel(field.solid_angle(x[None], oriented.vertices))[0])
-        b = float(np.linalg.norm(field.biot_savart(x, oriented)))
-        if self.omega is not None and abs(omega - self.omega) > 2 * math.pi:
-            self.passed = True
-            self.peak = b
-        self.omega = omega
-        self.peak = max(self.peak, b)
-        if self.passed and b < (1.0 - self.hysteresis) * self.peak:
-            self.condition = "passed through, |B| dropped"
-            return Status.SUCCESS
-        self.scene.refs[side] = field.next_reference(x, oriented, self.p)
+        reference = self.controller.step(x, oriented)
+        if reference is None:
+            if self.controller.stop_reason is field.StopReason.FIELD_PEAK:
+                self.condition = "passed through, |B| dropped"
+                return Status.SUCCESS
+            self.condition = f"insertion stopped: {self.controller.stop_reason.value}"
+            return Status.FAILURE
+        self.scene.refs[side] = reference
         other = OTHER[side]
         if self.receiver and self.scene.world.held[other] is None:
             xo = self.scene.hand(other)
