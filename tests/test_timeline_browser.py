@@ -47,6 +47,9 @@ def highlighted(page) -> list[str]:
 
 def test_tie_3_1_scrub_to_step_7_and_export(page):
     select(page, "Knot", "3_1 trefoil")
+    autoplay = row_input(page, "Play when a run finishes")
+    if autoplay.is_checked():
+        autoplay.click()  # scrub a still scene: no playback racing the slider below
     page.get_by_role("button", name="Run", exact=True).click()
     badge = page.get_by_text("3_1 trefoil: ").first  # "verified" or a clear failure message
     badge.wait_for(timeout=180_000)
@@ -58,7 +61,13 @@ def test_tie_3_1_scrub_to_step_7_and_export(page):
         time.sleep(0.2)
     assert highlighted(page) == [f"▶ {STEP_7}"]
     slider = row_input(page, "Time [s]", kind="slider")
-    before = float(slider.get_attribute("aria-valuenow"))
+    before, deadline = None, time.time() + 10
+    while time.time() < deadline:  # the browser's slider has caught up with the jump to step 7
+        value = float(slider.get_attribute("aria-valuenow"))
+        if value == before:
+            break
+        before = value
+        time.sleep(0.3)
     slider.focus()
     slider.press("ArrowRight")  # one control tick later: still step 7
     deadline = time.time() + 10
