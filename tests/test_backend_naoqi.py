@@ -19,20 +19,13 @@ qi = pytest.importorskip("qi", reason="needs the NAOqi bindings: pip install 'kn
 import robots  # noqa: E402
 from robots.backends import ConnectionState, JointLimits, connect, load_trajectory, play  # noqa: E402
 from robots.backends.naoqi import NaoqiBackend  # noqa: E402
+from tests.waiting import wait_for  # noqa: E402
 
 LIMITS = JointLimits.nao()
 ROBOT = robots.load_nao()
 NEUTRAL = ROBOT.to_cfg(ROBOT.neutral())
 
 
-def wait_for(predicate, timeout: float) -> float | None:
-    """Seconds until ``predicate()`` holds, or None after ``timeout``."""
-    start = time.monotonic()
-    while time.monotonic() - start < timeout:
-        if predicate():
-            return time.monotonic() - start
-        time.sleep(0.002)
-    return None
 
 
 class FakeMotion:

@@ -17,17 +17,11 @@ viser = pytest.importorskip("viser")
 import robots  # noqa: E402
 from app.robot_panel import add_robot_panel  # noqa: E402
 from robots.backends import ConnectionState, SimulatedBackend  # noqa: E402
+from tests.waiting import wait_for  # noqa: E402
 
 ROBOT = robots.load_nao()
 
 
-def wait_for(predicate, timeout: float) -> float | None:
-    start = time.monotonic()
-    while time.monotonic() - start < timeout:
-        if predicate():
-            return time.monotonic() - start
-        time.sleep(0.005)
-    return None
 
 
 class Virtual:
