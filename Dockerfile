@@ -15,7 +15,6 @@ COPY pyproject.toml README.md ./
 COPY field field
 COPY robots robots
 COPY app app
-COPY bench bench
 RUN pip install . \
     && python -c "import field; L = field.Loop.circle(0.1); field.field_lines(L, 2, 10); field.insert(L, (0, 0, -0.2))"
 

@@ -14,7 +14,7 @@ import sys
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "bench": ("bench.cli", "run a benchmark and print its figures (medians)"),
+    "bench": ("app.bench.cli", "run a benchmark and print its figures (medians)"),
     "robot": ("app.robot_cli", "play an exported trajectory on a (real or simulated) NAO, or dry-run it"),
     "tie": ("app.tie", "tie a knot in simulation and verify its type"),
     "serve": ("app.serve", "start the browser app (viser) on 127.0.0.1"),

@@ -46,8 +46,8 @@ def _imports(package: str) -> set[str]:
 
 
 def test_dependencies_point_downwards_only():
-    assert not _imports("field") & {"viser", "robots", "app", "bench", "mujoco", "pinocchio", "matplotlib"}
-    assert not _imports("robots") & {"viser", "app", "bench"}
+    assert not _imports("field") & {"viser", "robots", "app", "mujoco", "pinocchio", "matplotlib"}
+    assert not _imports("robots") & {"viser", "app"}
 
 
 def test_default_bind_address_is_loopback():

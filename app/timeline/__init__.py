@@ -7,7 +7,6 @@
 - :mod:`.player`: the playback / scrub thread (wall clock, drops frames, never falls behind).
 - :mod:`.scene`: rope, ring, target loop, field lines, path, grasp markers.
 - :mod:`.panel`: :func:`add_timeline_panel`, the dockable panel wiring it all together.
-- :mod:`.demo`: ``python -m app.timeline.demo --port N``: the app with the panel.
 """
 
 from __future__ import annotations

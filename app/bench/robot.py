@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from bench.common import median_p95, print_table, timings
+from app.bench.common import median_p95, print_table, timings
 
 
 def _row(name: str, samples_s: np.ndarray, target_s: float, scale: float, unit: str) -> list[str]:

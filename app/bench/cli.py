@@ -1,4 +1,4 @@
-"""``knotfield bench NAME``: dispatch to the benchmark module ``bench.NAME``."""
+"""``knotfield bench NAME``: dispatch to the benchmark module ``app.bench.NAME``."""
 
 from __future__ import annotations
 
@@ -22,5 +22,5 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    module = importlib.import_module(f"bench.{args.name}")
+    module = importlib.import_module(f"app.bench.{args.name}")
     return int(module.main(quick=args.quick) or 0)

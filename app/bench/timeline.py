@@ -43,8 +43,30 @@ def _reader(port: int, stop: threading.Event, received: list[int]) -> threading.
     return thread
 
 
+def start_bare(port: int = 0):
+    """A loopback server with only the robot (ViserUrdf under ``/robot``) and the timeline panel."""
+    import viser
+    from viser.extras import ViserUrdf
+
+    import robots
+    from app.timeline import add_timeline_panel
+
+    robot = robots.load_nao()
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    server.scene.set_up_direction("+z")
+    position, wxyz = robot.root_placement()
+    server.scene.add_frame("/robot", show_axes=False, position=position, wxyz=wxyz)
+    urdf = ViserUrdf(server, urdf_or_path=robot.urdf_path, root_node_name="/robot")
+
+    def set_q(q) -> None:
+        with server.atomic():
+            urdf.update_cfg(q)
+
+    set_q(robot.neutral())
+    return server, add_timeline_panel(server, robot, set_q)
+
+
 def main(quick: bool = False) -> int:
-    from app.timeline.demo import start_bare
     from app.timeline.recording import knot_label
 
     server, panel = start_bare(port=0)

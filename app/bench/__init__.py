@@ -1,4 +1,4 @@
 """Benchmarks: each module prints its figures (medians, p95) for one speed target.
 
-Run them as ``knotfield bench NAME`` or ``python -m bench.NAME``.
+Run them as ``knotfield bench NAME`` or ``python -m app.bench.NAME``.
 """

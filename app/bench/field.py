@@ -15,7 +15,7 @@ import tempfile
 
 import numpy as np
 
-from bench.common import median_p95, print_table, timings
+from app.bench.common import median_p95, print_table, timings
 from field import InsertionParams, Loop, field_lines, insert
 from field.kernels import segment_field, segment_field_numpy
 
