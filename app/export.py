@@ -243,6 +243,8 @@ def parse_loop(content: bytes) -> tuple[np.ndarray, int | None]:
         raise ValueError("the file is not UTF-8 text (expected a JSON loop file)") from None
     except json.JSONDecodeError as error:
         raise ValueError(f"the file is not valid JSON: {error.msg} at line {error.lineno}") from None
+    except RecursionError:
+        raise ValueError("the file is nested too deeply to be a loop file") from None
     n = None
     if isinstance(document, dict):
         if document.get("format", "knotfield.loop") != "knotfield.loop":
@@ -252,8 +254,10 @@ def parse_loop(content: bytes) -> tuple[np.ndarray, int | None]:
         points = document["control_points"]
         if "n" in document:
             n = document["n"]
-            if isinstance(n, bool) or not isinstance(n, int) or not N_RANGE[0] <= n <= N_RANGE[1]:
-                raise ValueError(f"n must be an integer in {N_RANGE[0]}..{N_RANGE[1]}, got {n!r}")
+            whole = _is_number(n) and float(n).is_integer()  # 64 and 64.0 alike: JSON does not tell them apart
+            if not whole or not N_RANGE[0] <= n <= N_RANGE[1]:
+                raise ValueError(f"n must be a whole number in {N_RANGE[0]}..{N_RANGE[1]}, got {n!r}")
+            n = int(n)
     elif isinstance(document, list):
         points = document
     else:

@@ -12,19 +12,54 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 ROBOT_HELP = ("NAOqi address of a real NAO to drive, e.g. tcp://nao.local:9559 "
               "(needs: pip install 'knotfield[nao]'); default: the simulated robot")
 
 
+def bounded_float(low: float, high: float, low_open: bool = True):
+    """An argparse type: a finite number in (low, high] (or [low, high] when ``low_open`` is False)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        inside = (low < value if low_open else low <= value) and value <= high
+        if not (math.isfinite(value) and inside):
+            raise argparse.ArgumentTypeError(f"must be in {'(' if low_open else '['}{low:g}, {high:g}], got {text}")
+        return value
+
+    return parse
+
+
+def bounded_int(low: int, high: int):
+    """An argparse type: a whole number in [low, high]."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in {low}..{high}, got {value}")
+        return value
+
+    return parse
+
+
 def add_robot_option(parser: argparse.ArgumentParser) -> None:
-    """``--robot URL``, ``--speed-fraction`` and ``--max-jump``, shared by ``serve`` and ``robot``."""
+    """``--robot URL``, ``--speed-fraction``, ``--max-jump``, ``--heartbeat-timeout``: for ``serve`` and ``robot``."""
     parser.add_argument("--robot", metavar="URL", default=None, help=ROBOT_HELP)
-    parser.add_argument("--speed-fraction", type=float, default=0.25, metavar="F",
+    parser.add_argument("--speed-fraction", type=bounded_float(0.0, 1.0), default=0.25, metavar="F",
                         help="fraction of each joint's velocity limit a command may reach, in (0, 1] (default 0.25)")
-    parser.add_argument("--max-jump", type=float, default=0.5, metavar="RAD",
-                        help="refuse a goal that moves a joint more than this at once [rad] (default 0.5)")
+    parser.add_argument("--max-jump", type=bounded_float(0.0, 3.2), default=0.5, metavar="RAD",
+                        help="refuse a goal that moves a joint more than this at once, in (0, 3.2] rad (default 0.5)")
+    parser.add_argument("--heartbeat-timeout", type=bounded_float(0.0, 60.0), default=None, metavar="S",
+                        help="a real NAO counts as lost when a measurement takes longer than this, in (0, 60] s "
+                        "(default: adapts to the measured latency, at least 0.25 s)")
 
 
 def robot_option_error(args: argparse.Namespace) -> str | None:
@@ -34,10 +69,6 @@ def robot_option_error(args: argparse.Namespace) -> str | None:
     from robots.backends import NaoqiUnavailable, parse_robot_url
     from robots.backends.naoqi import import_qi
 
-    if not 0.0 < args.speed_fraction <= 1.0:
-        return f"--speed-fraction must be in (0, 1], got {args.speed_fraction}"
-    if not args.max_jump > 0.0:
-        return f"--max-jump must be > 0, got {args.max_jump}"
     if args.robot.strip().lower() in ("sim", "simulated"):
         return None
     try:
@@ -53,7 +84,8 @@ def backend_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser 
     from robots.backends import NaoqiUnavailable, make_backend
 
     try:
-        return make_backend(args.robot, speed_fraction=args.speed_fraction, max_jump=args.max_jump)
+        return make_backend(args.robot, speed_fraction=args.speed_fraction, max_jump=args.max_jump,
+                            heartbeat_timeout=args.heartbeat_timeout)
     except (ValueError, NaoqiUnavailable) as error:
         if parser is not None:
             parser.error(str(error))
@@ -64,16 +96,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("trajectory", help="exported trajectory JSON (app export, knotting export, "
                         "or robots JointTrajectory.to_dict())")
     add_robot_option(parser)
-    parser.add_argument("--speed", type=float, default=1.0, help="time scale, 2 = twice as fast (default 1)")
+    parser.add_argument("--speed", type=bounded_float(0.1, 10.0, low_open=False), default=1.0,
+                        help="time scale in [0.1, 10], 2 = twice as fast (default 1)")
     parser.add_argument("--dry-run", action="store_true", help="print what would be sent; send nothing")
     parser.add_argument("--arm", action="store_true",
                         help="arm the backend: without it a real robot is not moved")
     parser.add_argument("--approach", action="store_true",
                         help="first move from the measured pose to the trajectory's start at the rate limit")
-    parser.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
-                        help="how long to wait for the robot [s] (default 5)")
-    parser.add_argument("--show", type=int, default=5, metavar="N",
-                        help="in a dry run, print the first and last N commands (default 5)")
+    parser.add_argument("--connect-timeout", type=bounded_float(0.0, 120.0), default=10.0, metavar="S",
+                        help="how long to wait for the robot, in (0, 120] s (default 10)")
+    parser.add_argument("--show", type=bounded_int(0, 10_000), default=5, metavar="N",
+                        help="in a dry run, print the first and last N commands, 0..10000 (default 5)")
 
 
 def _print_commands(commands, show: int) -> None:
@@ -97,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     sim_start = {"start": trajectory.at(0.0)} if args.robot is None else {}
     try:
         backend = make_backend(args.robot, speed_fraction=args.speed_fraction, max_jump=args.max_jump,
+                               heartbeat_timeout=args.heartbeat_timeout, connect_timeout=args.connect_timeout,
                                **sim_start)
     except (ValueError, NaoqiUnavailable) as error:
         print(f"knotfield robot: {error}", file=sys.stderr)

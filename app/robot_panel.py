@@ -9,8 +9,10 @@
   and the commanded vs measured angles a few times per second.
 
 Nothing moves until someone presses "Arm". "Disarm", a lost connection, the
-arming browser tab closing, or the last tab closing disarm at once. An
-exported trajectory can be uploaded and played (or dry-run) on the robot.
+arming browser tab closing, or the last tab closing disarm at once (and stop
+a playback). An exported trajectory can be uploaded (at most
+:data:`MAX_TRAJECTORY_BYTES`, refused before it is read) and played (or
+dry-run) on the robot; "Stop playback" cancels it.
 
 viser is imported by the caller; this module only uses the handles it is given.
 """
@@ -21,6 +23,8 @@ import threading
 import traceback
 from collections.abc import Callable, Mapping
 
+from app.guard import notify
+from app.uploads import add_limited_upload
 from robots.backends import (
     SIMULATED,
     BackendError,
@@ -33,7 +37,7 @@ from robots.backends import (
     play,
 )
 
-MAX_TRAJECTORY_BYTES = 20_000_000
+MAX_TRAJECTORY_BYTES = 20_000_000  # [bytes] a knotting export with its timeline is about 5 MB
 STATE_BADGES = {
     ConnectionState.CONNECTED: "🟢 connected",
     ConnectionState.CONNECTING: "🟡 connecting…",
@@ -106,8 +110,13 @@ class RobotPanel:
             self.stiffness = gui.add_button_group("Arm stiffness", ("Stiffen", "Relax"))
             self.play_speed = gui.add_slider("Playback speed", 0.1, 3.0, 0.1, 1.0)
             self.dry = gui.add_checkbox("Dry run (send nothing)", True)
-            self.upload = gui.add_upload_button("Play trajectory (JSON)", mime_type="application/json",
-                                                hint="An app or knotting export, played through the same clamps")
+            self.upload = add_limited_upload(
+                server, gui, "Play trajectory (JSON)", MAX_TRAJECTORY_BYTES, self._play_uploaded,
+                lambda client, message: self.notify(client, "Not played", message, error=True),
+                mime_type="application/json",
+                hint=f"An app or knotting export (at most {MAX_TRAJECTORY_BYTES // 1_000_000} MB), "
+                "played through the same clamps")
+            self.stop_button = gui.add_button("Stop playback", hint="Cancel a trajectory that is playing")
             self.report = gui.add_markdown("")
             self.angles = gui.add_markdown("")
 
@@ -117,7 +126,7 @@ class RobotPanel:
         self.speed.on_update(self._guard(lambda e: self.set_speed(self.speed.value)))
         self.stiffness.on_click(self._guard(lambda e: self.set_stiffness(self.stiffness.value == "Stiffen",
                                                                          e.client)))
-        self.upload.on_upload(self._guard(lambda e: self.play_upload(e.client, self.upload.value.content)))
+        self.stop_button.on_click(self._guard(lambda e: self.stop_playback("stopped by the user")))
         server.on_client_disconnect(self._on_client_disconnect)
 
         self._threads = [threading.Thread(target=self._stream_loop, name="robot-panel-stream", daemon=True),
@@ -128,20 +137,26 @@ class RobotPanel:
     # Actions (also callable from Python and tests)
 
     def connect(self, url: str | None, client=None) -> None:
-        """Disarm and replace the backend by one for ``url`` (None: simulated)."""
+        """Replace the backend by one for ``url`` (None: simulated): the old one is disarmed and closed first.
+
+        A malformed URL (or NAOqi missing) is reported and the old backend stays as it is.
+        """
         try:
             backend = self.backend_factory(url)
         except (ValueError, NaoqiUnavailable) as error:
             self.notify(client, "Cannot connect", str(error), error=True)
             return
+        self.stop_playback()
         with self._lock:
-            old, self.backend = self.backend, backend
+            old = self.backend
+            old.disarm()
             self._armed_by = None
             self._last_sent = None
-        self._stop_playback()
+            backend.speed_fraction = self.speed.value
+            self.backend = backend
         old.close()
-        backend.speed_fraction = self.speed.value
         backend.connect()
+        self.messages.append(f"connecting to {backend.status.name}")
         self._refresh()
 
     def arm(self, client=None) -> None:
@@ -153,7 +168,7 @@ class RobotPanel:
         self._refresh()
 
     def disarm(self, reason: str = "") -> None:
-        """Stop commands at once."""
+        """Stop commands at once (and any playback)."""
         self._playback_stop.set()
         with self._lock:
             self.backend.disarm()
@@ -185,11 +200,27 @@ class RobotPanel:
         if not done:
             self.notify(client, "Not sent", "Arm the robot first", error=True)
 
+    def stop_playback(self, reason: str = "") -> bool:
+        """Cancel a playing trajectory (the robot stays armed); whether one was playing."""
+        playback = self._playback
+        if playback is None or not playback.is_alive():
+            return False
+        self._playback_stop.set()
+        playback.join(timeout=2.0)
+        if reason:
+            self.messages.append(f"playback {reason}")
+        return True
+
     def play_upload(self, client, content: bytes) -> None:
         """Play (or dry-run) an uploaded trajectory; the stream pauses meanwhile."""
         if len(content) > MAX_TRAJECTORY_BYTES:
             raise ValueError(f"trajectory file over {MAX_TRAJECTORY_BYTES // 1_000_000} MB")
-        trajectory = load_trajectory(content.decode("utf-8", errors="replace"))
+        try:
+            text = content.decode("utf-8")
+        except UnicodeDecodeError as error:
+            raise ValueError(f"the trajectory file is not UTF-8 text ({error.reason} at byte {error.start})") from None
+        trajectory = load_trajectory(text)
+        del text, content
         speed = float(self.play_speed.value)
         backend = self.backend
         if self.dry.value:
@@ -229,20 +260,22 @@ class RobotPanel:
 
     def notify(self, client, title: str, body: str, error: bool = False) -> None:
         self.messages.append(f"{title}: {body}")
-        if client is not None:
-            client.add_notification(title, body, color="red" if error else "blue",
-                                    auto_close_seconds=8.0 if error else 4.0)
+        notify(client, title, body, error)
+
+    def _play_uploaded(self, client, content: bytes) -> None:
+        self._reported(client, "Not played", lambda: self.play_upload(client, content))
 
     def _guard(self, action):
-        def run(event) -> None:
-            try:
-                action(event)
-            except Exception as error:  # noqa: BLE001 - reported to the user who clicked
-                if not isinstance(error, (ValueError, BackendError)):
-                    traceback.print_exc()
-                self.notify(getattr(event, "client", None), "Robot", str(error), error=True)
+        """A GUI callback running ``action(event)`` with any error reported to the user who caused it."""
+        return lambda event: self._reported(getattr(event, "client", None), "Robot", lambda: action(event))
 
-        return run
+    def _reported(self, client, title: str, action) -> None:
+        try:
+            action()
+        except Exception as error:  # noqa: BLE001 - reported to the user who clicked
+            if not isinstance(error, (ValueError, BackendError)):
+                traceback.print_exc()
+            self.notify(client, title, str(error), error=True)
 
     def _on_client_disconnect(self, client) -> None:
         remaining = [cid for cid in self.server.get_clients() if cid != client.client_id]
@@ -296,7 +329,8 @@ class RobotPanel:
 
 def add_robot_panel(server, get_commanded_q: Callable[[], Mapping[str, float]], url: str | None = None,
                     backend_factory: Callable[[str | None], RobotBackend] | None = None,
-                    speed_fraction: float = 0.25, max_jump: float = 0.5, **options) -> RobotPanel:
+                    speed_fraction: float = 0.25, max_jump: float = 0.5, heartbeat_timeout: float | None = None,
+                    **options) -> RobotPanel:
     """Add the "Real robot" folder to ``server``'s GUI; returns the panel (call ``close()`` at shutdown).
 
     Args:
@@ -305,7 +339,7 @@ def add_robot_panel(server, get_commanded_q: Callable[[], Mapping[str, float]], 
             (e.g. ``lambda: robot.to_cfg(app.state.snapshot().q)``).
         url: ``--robot``: a NAOqi URL, or None for the simulated robot.
         backend_factory: ``url -> RobotBackend`` (default :func:`robots.backends.make_backend`
-            with ``speed_fraction`` and ``max_jump``).
+            with ``speed_fraction``, ``max_jump`` and ``heartbeat_timeout`` [s], None: adaptive).
 
     Raises:
         ValueError: A malformed ``url``.
@@ -315,5 +349,6 @@ def add_robot_panel(server, get_commanded_q: Callable[[], Mapping[str, float]], 
         def backend_factory(u):
             # The simulated robot starts where the virtual one is.
             start = {"start": dict(get_commanded_q())} if u is None or u.strip().lower() in SIMULATED else {}
-            return make_backend(u, speed_fraction=speed_fraction, max_jump=max_jump, **start)
+            return make_backend(u, speed_fraction=speed_fraction, max_jump=max_jump,
+                                heartbeat_timeout=heartbeat_timeout, **start)
     return RobotPanel(server, backend_factory, get_commanded_q, url, **options)

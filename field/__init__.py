@@ -17,7 +17,15 @@ Main entry points:
 from . import deformations
 from .field import biot_savart
 from .field_lines import FieldLines, field_lines
-from .insertion import Insertion, InsertionController, StopReason, insert, next_reference, weighted_field
+from .insertion import (
+    Insertion,
+    InsertionController,
+    LoopProviderError,
+    StopReason,
+    insert,
+    next_reference,
+    weighted_field,
+)
 from .kernels import DEFAULT_CORE_RADIUS, MU0, solid_angle, wire_distance
 from .loop import PRESETS, Loop, Plane
 from .params import InsertionParams
@@ -29,6 +37,7 @@ __all__ = [
     "FieldLines",
     "Insertion",
     "InsertionController",
+    "LoopProviderError",
     "InsertionParams",
     "Loop",
     "Plane",

@@ -24,6 +24,7 @@ from typing import Literal
 
 import numpy as np
 
+from . import checks
 from .loop import Loop
 from .noise import standard_normal
 
@@ -31,18 +32,11 @@ LoopSource = Loop | Callable[[int], Loop]
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
-    ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
-    ok = ok and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
-    return float(value)
+    return checks.number(name, value, 0.0, low_open=not allow_zero)
 
 
 def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    return int(seed)
+    return checks.integer("seed", seed, 0, 2**63 - 1)
 
 
 class _Provider:
@@ -55,8 +49,7 @@ class _Provider:
         self.dt = _check_positive("dt", dt)
 
     def base_at(self, step: int) -> Loop:
-        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
-            raise ValueError(f"step must be a non-negative integer, got {step!r}")
+        checks.integer("step", step, 0)
         return self.base if isinstance(self.base, Loop) else self.base(step)
 
     def __call__(self, step: int) -> Loop:
@@ -118,16 +111,10 @@ class CosineWave(_Provider):
     ) -> None:
         super().__init__(base, dt)
         self.amplitude_ratio = _check_positive("amplitude_ratio", amplitude_ratio, allow_zero=True)
-        if direction not in ("perpendicular", "parallel"):
-            raise ValueError(f"direction must be 'perpendicular' or 'parallel', got {direction!r}")
-        if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or mode < 1:
-            raise ValueError(f"mode (waves around the loop) must be an integer >= 1, got {mode!r}")
-        self.direction = direction
-        self.mode = int(mode)
+        self.direction = checks.choice("direction", direction, ("perpendicular", "parallel"))
+        self.mode = checks.integer("mode (waves around the loop)", mode, 1, 1000)
         self.frequency = _check_positive("frequency", frequency, allow_zero=True)
-        if not (math.isfinite(variation) and 0.0 <= variation < 1.0):
-            raise ValueError(f"variation must lie in [0, 1), got {variation!r}")
-        self.variation = float(variation)
+        self.variation = checks.number("variation", variation, 0.0, 1.0, high_open=True)
         self.period = _check_positive("period", period)
 
     def phase(self, t: float) -> float:
@@ -163,10 +150,7 @@ class RigidMotion(_Provider):
         dt: float = 0.05,
     ) -> None:
         super().__init__(base, dt)
-        a = np.asarray(amplitude, dtype=np.float64)
-        if a.shape != (3,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"amplitude must be 3 finite lengths [m], got {amplitude!r}")
-        self.amplitude = a
+        self.amplitude = checks.coordinates("amplitude", amplitude, "(3,)")
         self.angle_amplitude = _check_positive("angle_amplitude", angle_amplitude, allow_zero=True)
         self.period = _check_positive("period", period)
 

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from . import checks
 from .kernels import DEFAULT_CORE_RADIUS, segment_field
 from .loop import Loop
 
@@ -26,19 +25,10 @@ def biot_savart(points, loop: Loop, current: float = 1.0, core_radius: float = D
     """
     if not isinstance(loop, Loop):
         raise ValueError(f"loop must be a field.Loop, got {type(loop).__name__}")
-    try:
-        array = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError("points must be numbers, shape (3,) or (M, 3)") from None
+    array = checks.coordinates("points", points, "(3,) or (M, 3)")
     single = array.ndim == 1
     batch = array[None, :] if single else array
-    if batch.ndim != 2 or batch.shape[1] != 3:
-        raise ValueError(f"points must have shape (3,) or (M, 3), got {array.shape}")
-    if not np.all(np.isfinite(batch)):
-        raise ValueError("points must be finite (found NaN or inf)")
-    if isinstance(current, bool) or not math.isfinite(current):
-        raise ValueError(f"current must be a finite number [A], got {current!r}")
-    if not (math.isfinite(core_radius) and core_radius > 0.0):
-        raise ValueError(f"core_radius must be a positive length [m], got {core_radius!r}")
+    current = checks.number("current", current, unit="A")
+    core_radius = checks.positive("core_radius", core_radius)
     b = segment_field(batch, loop.vertices, current, core_radius)
     return b[0] if single else b

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from . import checks
 from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock, _soa
 from .loop import Loop
 
@@ -178,17 +179,17 @@ def field_lines(
     """
     if not isinstance(loop, Loop):
         raise ValueError(f"loop must be a field.Loop, got {type(loop).__name__}")
-    for name, value, minimum in (("count", count, 0), ("max_steps", max_steps, 2)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-            raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    if step is None:
-        step = loop.mean_radius / 40.0
-    if not (math.isfinite(step) and step > 0):
-        raise ValueError(f"step must be a positive length [m], got {step!r}")
-    if not (math.isfinite(region_scale) and region_scale > 0):
-        raise ValueError(f"region_scale must be positive, got {region_scale!r}")
-    if not math.isfinite(current) or current == 0:
-        raise ValueError(f"current must be finite and non-zero [A], got {current!r}")
+    count = checks.integer("count", count, 0, checks.MAX_LINES)
+    max_steps = checks.integer("max_steps", max_steps, 2, checks.MAX_STEPS)
+    if count * max_steps > checks.MAX_STEPS * 10:
+        raise ValueError(f"count x max_steps must be at most {checks.MAX_STEPS * 10} line vertices, "
+                         f"got {count} x {max_steps}")
+    step = checks.positive("step", loop.mean_radius / 40.0 if step is None else step)
+    region_scale = checks.positive("region_scale", region_scale, unit="")
+    current = checks.number("current", current, unit="A")
+    core_radius = checks.positive("core_radius", core_radius)
+    if current == 0:
+        raise ValueError("current must be non-zero: a loop without current has no field lines")
     seeds = seed_points(loop, int(count))
     c = loop.centroid
     extent = float(np.max(np.linalg.norm(loop.vertices - c, axis=1)))

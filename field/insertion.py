@@ -34,6 +34,7 @@ from typing import Literal
 import numba
 import numpy as np
 
+from . import checks
 from .field import biot_savart
 from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _soa, _solid_angle_at, _wire_distance_at
 from .loop import Loop
@@ -232,6 +233,9 @@ def insert(
         core_radius: Wire core radius [m] regularising the field near the wire.
     """
     start = _check_point(start, "start")
+    core_radius = checks.positive("core_radius", core_radius)
+    if not isinstance(params, InsertionParams):
+        raise ValueError(f"params must be InsertionParams, got {type(params).__name__}")
     if isinstance(loop, Loop):
         max_steps = _check_max_steps(max_steps)
         path, bmag, omega, state = _new_buffers(start, max_steps)
@@ -277,7 +281,7 @@ class InsertionController:
         self._hysteresis = _check_hysteresis(hysteresis)
         self._wire_tolerance = _wire_tolerance(wire_tolerance, params)
         self._max_steps = _check_max_steps(max_steps)
-        self._core_radius = core_radius
+        self._core_radius = checks.positive("core_radius", core_radius)
         self._path, self._bmag, self._omega, self._state = _new_buffers(np.zeros(3), self._max_steps)
         self._k = 0
         self._code = 0
@@ -320,8 +324,16 @@ class InsertionController:
         return _result(self._path, self._bmag, self._state, max(self._k - 1, 0), self._code)
 
 
+class LoopProviderError(RuntimeError):
+    """A ``step -> Loop`` provider raised; the message names the step, the cause is chained."""
+
+
 def _provided(provider: LoopProvider, step: int) -> Loop:
-    loop = provider(step)
+    try:
+        loop = provider(step)
+    except Exception as error:
+        raise LoopProviderError(f"the loop provider failed at step {step}: {type(error).__name__}: {error}") \
+            from error
     if not isinstance(loop, Loop):
         raise ValueError(f"the loop provider returned {type(loop).__name__} at step {step}, not a Loop")
     return loop
@@ -340,29 +352,21 @@ def _result(path, bmag, state, stop: int, code: int) -> Insertion:
 
 
 def _check_max_steps(max_steps) -> int:
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
-    return int(max_steps)
+    return checks.integer("max_steps", max_steps, 1, checks.MAX_STEPS)
 
 
 def _check_rule(stopping) -> str:
-    if stopping not in _RULES:
-        raise ValueError(f"stopping must be one of {sorted(_RULES)}, got {stopping!r}")
-    return stopping
+    return checks.choice("stopping", stopping, sorted(_RULES))
 
 
 def _check_hysteresis(hysteresis) -> float:
-    if not (isinstance(hysteresis, (int, float)) and math.isfinite(hysteresis) and 0.0 <= hysteresis < 1.0):
-        raise ValueError(f"hysteresis must lie in [0, 1), got {hysteresis!r}")
-    return float(hysteresis)
+    return checks.number("hysteresis", hysteresis, 0.0, 1.0, high_open=True)
 
 
 def _wire_tolerance(wire_tolerance, params: InsertionParams) -> float:
     if wire_tolerance is None:
         return params.gamma / 4.0
-    if not (isinstance(wire_tolerance, (int, float)) and math.isfinite(wire_tolerance) and wire_tolerance >= 0.0):
-        raise ValueError(f"wire_tolerance must be >= 0 m, got {wire_tolerance!r}")
-    return float(wire_tolerance)
+    return checks.number("wire_tolerance", wire_tolerance, 0.0, unit="m")
 
 
 def weighted_field(points, loop: Loop, params: InsertionParams = InsertionParams(),
@@ -393,12 +397,4 @@ def next_reference(position, loop: Loop, params: InsertionParams = InsertionPara
 
 
 def _check_point(value, name: str) -> np.ndarray:
-    try:
-        point = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers [m], got {value!r}") from None
-    if point.shape != (3,):
-        raise ValueError(f"{name} must have shape (3,), got {point.shape}")
-    if not np.all(np.isfinite(point)):
-        raise ValueError(f"{name} must be finite, got {point.tolist()}")
-    return point
+    return checks.coordinates(name, value, "(3,)")

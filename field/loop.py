@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from field import checks
+
 # Relative tolerances for validation, against the loop's extent.
 _ZERO_SEGMENT_RTOL = 1e-12
 _COLLINEAR_RTOL = 1e-9
@@ -42,26 +44,24 @@ class Loop:
     """A closed polyline ``(n, 3)`` [m]; immutable, validated on construction.
 
     Raises:
-        ValueError: when the vertices are not a finite ``(n, 3)`` array of at
-            least 3 distinct points, when two consecutive vertices coincide
-            (the message names their indices), or when all are collinear.
+        ValueError: when the vertices are not a finite ``(n, 3)`` array of 3
+            to :data:`field.checks.MAX_VERTICES` distinct points within
+            :data:`field.checks.MAX_COORDINATE` of the origin, when two
+            consecutive vertices coincide (the message names their indices),
+            or when all are collinear.
     """
 
     __slots__ = ("_vertices", "_plane")
 
     def __init__(self, vertices) -> None:
-        try:
-            array = np.array(vertices, dtype=np.float64)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"loop vertices must be numbers, shape (n, 3): {error}") from None
-        if array.ndim != 2 or array.shape[1] != 3:
-            raise ValueError(f"loop vertices must have shape (n, 3), got {array.shape}")
-        if not np.all(np.isfinite(array)):
-            bad = int(np.flatnonzero(~np.all(np.isfinite(array), axis=1))[0])
-            raise ValueError(f"loop vertex {bad} is not finite: {array[bad].tolist()}")
+        if isinstance(vertices, np.ndarray) and vertices.ndim == 2 and len(vertices) > checks.MAX_VERTICES:
+            raise ValueError(f"a loop has at most {checks.MAX_VERTICES} vertices, got {len(vertices)}")
+        array = checks.coordinates("loop vertices", vertices, "(n, 3)")
         n = len(array)
         if n < 3:
             raise ValueError(f"a loop needs at least 3 vertices, got {n}")
+        if n > checks.MAX_VERTICES:
+            raise ValueError(f"a loop has at most {checks.MAX_VERTICES} vertices, got {n}")
         extent = float(np.max(np.ptp(array, axis=0)))
         segments = np.roll(array, -1, axis=0) - array
         lengths = np.linalg.norm(segments, axis=1)
@@ -148,17 +148,14 @@ class Loop:
         """``R v + t`` for every vertex; ``rotation (3, 3)`` orthonormal, ``translation (3,)`` [m]."""
         v = self._vertices
         if rotation is not None:
-            r = np.asarray(rotation, dtype=np.float64)
-            if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+            r = checks.coordinates("rotation", rotation, "(3, 3)")
+            if r.shape != (3, 3):
                 raise ValueError(f"rotation must be a finite (3, 3) matrix, got shape {r.shape}")
             if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
                 raise ValueError("rotation must be a proper rotation matrix (orthonormal, det +1)")
             v = v @ r.T
         if translation is not None:
-            t = np.asarray(translation, dtype=np.float64)
-            if t.shape != (3,) or not np.all(np.isfinite(t)):
-                raise ValueError(f"translation must be 3 finite numbers [m], got {t.tolist()}")
-            v = v + t
+            v = v + checks.coordinates("translation", translation, "(3,)")
         return Loop(v)
 
     def resampled(self, n: int) -> Loop:
@@ -175,8 +172,8 @@ class Loop:
         length. Centripetal parametrisation never forms cusps or self-loops
         within a span, which is what makes dragging points feel predictable.
         """
+        n = _check_resolution(n)  # before anything is allocated
         control = Loop(points).vertices  # same validation as any loop
-        _check_resolution(n)
         k = len(control)
         samples_per_span = max(16, int(math.ceil(8 * n / k)))
         dense = np.concatenate(
@@ -210,8 +207,7 @@ class Loop:
         so that at ``angle = pi/2`` it stands vertically (an L-shaped loop).
         """
         _check_sizes(radius=radius)
-        if not (math.isfinite(angle) and 0.0 <= angle < math.pi):
-            raise ValueError(f"fold angle must lie in [0, pi) rad, got {angle}")
+        angle = checks.number("fold angle", angle, 0.0, math.pi, high_open=True, unit="rad")
         t = _angles(n)
         x, y = radius * np.cos(t), radius * np.sin(t)
         z = np.zeros(n)
@@ -263,27 +259,21 @@ PRESETS = ("circle", "ellipse", "folded", "double", "trefoil", "saddle")
 
 
 # -------------------------------------------------------------------- helpers
-def _check_resolution(n) -> None:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
-        raise ValueError(f"loop resolution n must be an integer >= 3, got {n!r}")
+def _check_resolution(n) -> int:
+    return checks.integer("loop resolution n", n, 3, checks.MAX_VERTICES)
 
 
 def _check_sizes(**sizes: float) -> None:
     for name, value in sizes.items():
-        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive finite length [m], got {value!r}")
+        checks.positive(name, value)
 
 
 def _angles(n: int) -> np.ndarray:
-    _check_resolution(n)
-    return np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    return np.linspace(0.0, 2.0 * math.pi, _check_resolution(n), endpoint=False)
 
 
 def _vec3(value) -> np.ndarray:
-    v = np.asarray(value, dtype=np.float64)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"center must be 3 finite numbers [m], got {value!r}")
-    return v
+    return checks.coordinates("center", value, "(3,)")
 
 
 def _catmull_rom_span(p0, p1, p2, p3, samples: int) -> np.ndarray:
@@ -305,7 +295,7 @@ def _catmull_rom_span(p0, p1, p2, p3, samples: int) -> np.ndarray:
 
 def _resample_closed(points: np.ndarray, n: int) -> np.ndarray:
     """``n`` points evenly spaced by arc length along the closed polyline ``points``."""
-    _check_resolution(n)
+    n = _check_resolution(n)
     closed = np.vstack([points, points[:1]])
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
     targets = np.linspace(0.0, s[-1], n, endpoint=False)

@@ -13,6 +13,8 @@ import math
 import numba
 import numpy as np
 
+from . import checks
+
 _U64 = numba.uint64
 _TWO_PI = 2.0 * math.pi
 
@@ -59,8 +61,7 @@ def _fill_block(seed, stream, step, out):
 def standard_normal(seed: int, stream: int, step: int, shape) -> np.ndarray:
     """Standard normal samples of block (seed, stream, step), reshaped to ``shape``."""
     for name, value in (("seed", seed), ("stream", stream), ("step", step)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-            raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        checks.integer(name, value, 0, 2**63 - 1)
     out = np.empty(int(np.prod(shape)))
     _fill_block(int(seed), int(stream), int(step), out)
     return out.reshape(shape)

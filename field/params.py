@@ -1,9 +1,10 @@
-"""Parameters of the insertion controller (method.md section 1)."""
+"""Parameters of the insertion controller: the reference ``x + gamma B_ab/|B_ab|`` (the paper, Sec. III)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from field import checks
 
 
 @dataclass(frozen=True)
@@ -27,15 +28,12 @@ class InsertionParams:
     current: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "beta", "gamma", "current"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        if self.alpha < 0 or self.beta < 0:
-            raise ValueError(f"alpha and beta must be >= 0, got alpha={self.alpha}, beta={self.beta}")
+        # Stored as plain floats: NumPy scalars are accepted, and the kernels get one type.
+        object.__setattr__(self, "alpha", checks.number("alpha", self.alpha, 0.0))
+        object.__setattr__(self, "beta", checks.number("beta", self.beta, 0.0))
+        object.__setattr__(self, "gamma", checks.positive("gamma (step length)", self.gamma))
+        object.__setattr__(self, "current", checks.number("current", self.current, unit="A"))
         if self.alpha == 0 and self.beta == 0:
             raise ValueError("alpha and beta cannot both be 0: the weighted field would vanish")
-        if self.gamma <= 0:
-            raise ValueError(f"gamma (step length) must be > 0 m, got {self.gamma}")
         if self.current == 0:
             raise ValueError("current must be non-zero: a loop without current has no field")

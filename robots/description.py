@@ -30,21 +30,37 @@ def resolve_mesh_uri(uri: str, urdf_dir: Path, package_dirs: Sequence[Path]) -> 
     """File a mesh URI of a URDF refers to.
 
     ``package://PKG/REST`` is looked up as ``DIR/PKG/REST`` then ``DIR/REST``
-    for each ``DIR`` in ``package_dirs``; ``file://`` and absolute paths are
-    taken as they are; other paths are relative to the URDF's folder. The
-    returned path may not exist.
+    for each ``DIR`` in ``package_dirs``, and must stay inside that folder
+    (``DIR/PKG``, or ``DIR`` when it is the package itself): ``..`` cannot climb
+    out of a package. ``file://`` and absolute paths are taken as they are;
+    other paths are relative to the URDF's folder. The returned path may not exist.
+
+    Raises:
+        RobotModelError: A ``package://`` URI that names no package or leaves its folder.
     """
     if uri.startswith("package://"):
         package, _, rest = uri[len("package://"):].partition("/")
-        for folder in package_dirs:
-            for candidate in (Path(folder) / package / rest, Path(folder) / rest):
+        if package in ("", ".", "..") or "\\" in package:
+            raise RobotModelError(f"mesh URI {uri!r} names no package")
+        for folder in package_dirs or [urdf_dir]:
+            for root in (Path(folder) / package, Path(folder)):
+                candidate = _inside(root, rest, uri)
                 if candidate.is_file():
                     return candidate
-        return Path(package_dirs[0] if package_dirs else urdf_dir) / package / rest
+        return _inside(Path(package_dirs[0] if package_dirs else urdf_dir) / package, rest, uri)
     if uri.startswith("file://"):
         return Path(uri[len("file://"):])
     path = Path(uri)
     return path if path.is_absolute() else urdf_dir / path
+
+
+def _inside(root: Path, rest: str, uri: str) -> Path:
+    """``root / rest``, or RobotModelError if it resolves outside ``root``."""
+    root = root.resolve()
+    candidate = (root / rest).resolve()
+    if not candidate.is_relative_to(root):
+        raise RobotModelError(f"mesh URI {uri!r} leaves its package folder {root}")
+    return candidate
 
 
 @dataclass(frozen=True)
@@ -79,6 +95,8 @@ class Description:
     def __init__(self, urdf_path: str | Path, package_dirs: Sequence[str | Path] = ()) -> None:
         self.urdf_path = Path(urdf_path).expanduser().resolve()
         self.package_dirs = tuple(Path(p).expanduser().resolve() for p in package_dirs)
+        if self.urdf_path.is_dir():
+            raise RobotModelError(f"{self.urdf_path}: is a directory, not a URDF file")
         if not self.urdf_path.is_file():
             raise RobotModelError(f"{self.urdf_path}: no such URDF file")
         self._check_xml()
@@ -123,6 +141,8 @@ class Description:
                 load_collision_meshes=False,
                 filename_handler=handler,
             )
+        except RobotModelError as error:  # from the filename handler: say which file
+            raise RobotModelError(f"{self.urdf_path}: {error}") from error
         except Exception as error:  # lxml, yourdfpy and trimesh raise many kinds
             raise RobotModelError(f"{self.urdf_path}: not a valid URDF ({type(error).__name__}: {error})") from error
 

@@ -40,16 +40,16 @@ def test_simulated_playback(trajectory_file, capsys):
 
 def test_a_real_robot_is_not_moved_without_arm(trajectory_file, capsys):
     pytest.importorskip("qi")
-    from tests.test_backend_naoqi import LoopbackNao
+    from tests.loopback_nao import LoopbackNao
 
     nao = LoopbackNao()
     try:
         assert main(["robot", str(trajectory_file), "--robot", nao.url]) == 2
-        assert "--arm" in capsys.readouterr().err and nao.motion.moves() == []
+        assert "--arm" in capsys.readouterr().err and nao.moves() == []
         assert main(["robot", str(trajectory_file), "--robot", nao.url, "--dry-run"]) == 0
-        assert nao.motion.moves() == []
+        assert nao.moves() == []
         assert main(["robot", str(trajectory_file), "--robot", nao.url, "--arm", "--speed-fraction", "0.5"]) == 0
-        assert nao.motion.commands()
+        assert nao.commands()
     finally:
         nao.stop()
 
@@ -62,6 +62,8 @@ def test_bad_options_are_explained(trajectory_file, capsys, monkeypatch):
     add_robot_option(parser)
     assert robot_option_error(parser.parse_args([])) is None
     assert "tcp://HOST:9559" in robot_option_error(parser.parse_args(["--robot", "ftp://x"]))
-    assert "speed-fraction" in robot_option_error(parser.parse_args(["--robot", "sim", "--speed-fraction", "2"]))
+    with pytest.raises(SystemExit):  # out of range: refused by the option's own type
+        parser.parse_args(["--robot", "sim", "--speed-fraction", "2"])
+    assert "speed-fraction: must be in (0, 1], got 2" in capsys.readouterr().err
     monkeypatch.setitem(sys.modules, "qi", None)
     assert "pip install 'knotfield[nao]'" in robot_option_error(parser.parse_args(["--robot", "nao.local"]))

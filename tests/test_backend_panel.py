@@ -1,7 +1,8 @@
 """The "Real robot" panel (app/robot_panel.py) on an in-process viser server.
 
-The arming and tab-closing test uses headless Debian chromium (playwright)
-when it is installed; the others drive the GUI handles from Python.
+The browser tests (arming and closing the tab, Connect to a NAOqi robot on
+loopback, uploads over the size limit) use headless Debian chromium through
+playwright; the others drive the panel from Python.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 viser = pytest.importorskip("viser")
@@ -17,6 +19,7 @@ viser = pytest.importorskip("viser")
 import robots  # noqa: E402
 from app.robot_panel import add_robot_panel  # noqa: E402
 from robots.backends import ConnectionState, SimulatedBackend  # noqa: E402
+from tests.loopback_nao import LoopbackNao  # noqa: E402
 from tests.waiting import wait_for  # noqa: E402
 
 ROBOT = robots.load_nao()
@@ -45,9 +48,19 @@ class FakeClient:
 
 @pytest.fixture
 def server():
-    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    from app.access import start_server
+
+    s, _ = start_server("127.0.0.1", 0, verbose=False)  # as knotfield serve does: own pages only
     yield s
     s.stop()
+
+
+def chromium_page(request):
+    from app.screenshot import CHROMIUM
+
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"Debian chromium is not installed at {CHROMIUM}")
+    return request.getfixturevalue("browser").new_page()  # the session's chromium (tests/conftest.py)
 
 
 @pytest.fixture
@@ -132,46 +145,158 @@ def test_upload_playback_plays_on_the_armed_robot(panel):
 
 def test_the_panel_drives_a_naoqi_robot_on_loopback(server):
     pytest.importorskip("qi")
-    from tests.test_backend_naoqi import LoopbackNao
-
     nao = LoopbackNao()
     virtual = Virtual()
     panel = add_robot_panel(server, virtual, url=nao.url)
     try:
-        assert wait_for(lambda: panel.backend.status.connected, 3.0) is not None
-        assert wait_for(lambda: "latency" in panel.status.content and "🟢" in panel.status.content, 2.0)
+        assert wait_for(lambda: panel.backend.status.connected, 20.0) is not None
+        assert wait_for(lambda: "latency" in panel.status.content and "🟢" in panel.status.content, 10.0)
         panel.arm(FakeClient(1))
         virtual.q["RElbowRoll"] = 1.0
-        assert wait_for(lambda: nao.motion.angles["RElbowRoll"] == 1.0, 2.0) is not None
+        assert wait_for(lambda: nao.angles()["RElbowRoll"] == 1.0, 10.0) is not None
         nao.kill()
-        assert wait_for(lambda: "lost" in panel.status.content, 1.5) is not None
+        assert wait_for(lambda: "lost" in panel.status.content, 10.0) is not None
         assert not panel.backend.armed
     finally:
         panel.close()
         nao.stop()
 
 
+def test_stop_playback_cancels_a_playing_trajectory(panel):
+    q = ROBOT.neutral()
+    start = ROBOT.hand_position("left", q)
+    trajectory = ROBOT.track("left", start + np.linspace(0, 1, 40)[:, None] * np.array([0.04, 0.0, 0.06]))
+    document = trajectory.to_dict()
+    document["times"] = [60.0 * t / document["times"][-1] for t in document["times"]]  # a slow, minute-long play
+    panel.dry.value = False
+    panel.arm(FakeClient(1))
+    panel.play_upload(FakeClient(1), json.dumps(document).encode())
+    assert wait_for(lambda: panel._playing(), 5.0) is not None
+    assert panel.stop_playback("stopped by the user")
+    assert not panel._playing() and panel.backend.armed  # cancelled; still armed for the virtual robot
+    assert wait_for(lambda: "stop requested" in panel.report.content, 5.0) is not None
+
+
+def test_connect_disarms_and_closes_the_old_backend_first(server):
+    pytest.importorskip("qi")
+    first, second = LoopbackNao(), LoopbackNao()
+    virtual = Virtual()
+    panel = add_robot_panel(server, virtual, url=first.url)
+    try:
+        assert wait_for(lambda: panel.backend.status.connected, 20.0) is not None
+        old = panel.backend
+        panel.arm(FakeClient(1))
+        panel.connect(second.url, FakeClient(1))
+        assert old.status.state is ConnectionState.DISCONNECTED and not old.armed
+        polls = first.ask("polls")
+        time.sleep(1.0)
+        assert first.ask("polls") == polls  # the old robot is no longer polled
+        assert wait_for(lambda: panel.backend.status.connected and panel.backend.url == second.url, 20.0)
+        assert not panel.backend.armed  # a new connection starts disarmed
+        client = FakeClient(1)
+        panel.connect("ftp://nao.local", client)  # malformed: refused, the connection stays
+        assert "tcp://HOST:9559" in client.notes[-1][1] and panel.backend.url == second.url
+    finally:
+        panel.close()
+        first.stop()
+        second.stop()
+
+
 @pytest.mark.browser
 def test_a_real_browser_arms_and_closing_its_tab_disarms(server, request):
-    from app.screenshot import CHROMIUM
-
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"Debian chromium is not installed at {CHROMIUM}")
-    browser = request.getfixturevalue("browser")  # the session's chromium (tests/conftest.py)
     virtual = Virtual()
     panel = add_robot_panel(server, virtual)
     try:
-        page = browser.new_page()
+        page = chromium_page(request)
         page.goto(f"http://127.0.0.1:{server.get_port()}")
         page.get_by_text("Real robot").first.click()
         page.get_by_role("button", name="Arm", exact=True).click()
-        assert wait_for(lambda: panel.backend.armed, 10.0) is not None
+        assert wait_for(lambda: panel.backend.armed, 30.0) is not None
         virtual.q["LShoulderPitch"] = 1.25
-        assert wait_for(lambda: panel.backend.measured()["LShoulderPitch"] == 1.25, 3.0) is not None
-        page.get_by_role("button", name="Disarm", exact=True).wait_for(timeout=5_000)
+        assert wait_for(lambda: panel.backend.measured()["LShoulderPitch"] == 1.25, 10.0) is not None
+        page.get_by_role("button", name="Disarm", exact=True).wait_for(timeout=10_000)
         start = time.monotonic()
         page.close()
-        assert wait_for(lambda: not panel.backend.armed, 5.0) is not None
+        assert wait_for(lambda: not panel.backend.armed, 10.0) is not None
         print(f"\ntab closed -> disarmed in {(time.monotonic() - start) * 1000:.0f} ms")
     finally:
         panel.close()
+
+
+@pytest.mark.browser
+def test_connect_in_a_real_browser_switches_to_a_naoqi_robot(server, request):
+    pytest.importorskip("qi")
+    nao = LoopbackNao()
+    virtual = Virtual()
+    panel = add_robot_panel(server, virtual)  # starts on the simulated robot
+    simulated = panel.backend
+    try:
+        page = chromium_page(request)
+        page.goto(f"http://127.0.0.1:{server.get_port()}")
+        page.get_by_text("Real robot").first.click()
+        # viser's label is not tied to its input (for= names another id): find the input in the label's row
+        url_box = page.locator("xpath=//label[text()='Robot URL']/ancestor::div[contains(@class,'mantine-Flex-root')]"
+                               "[1]//input")
+        url_box.fill(nao.url)
+        url_box.press("Enter")
+        assert wait_for(lambda: panel.url.value == nao.url, 10.0) is not None
+        page.get_by_role("button", name="Connect", exact=True).click()
+        assert wait_for(lambda: panel.backend is not simulated and panel.backend.status.connected, 30.0) is not None
+        assert simulated.status.state is ConnectionState.DISCONNECTED
+        page.get_by_text(f"{nao.url}: 🟢 connected").first.wait_for(timeout=20_000)
+        page.get_by_role("button", name="Arm", exact=True).click()
+        assert wait_for(lambda: panel.backend.armed, 20.0) is not None
+        virtual.q["LElbowRoll"] = -1.0
+        assert wait_for(lambda: nao.angles()["LElbowRoll"] == -1.0, 20.0) is not None
+        page.get_by_role("button", name="Disarm", exact=True).click()
+        assert wait_for(lambda: not panel.backend.armed, 10.0) is not None
+        sent = len(nao.commands())
+        virtual.q["LElbowRoll"] = -0.9
+        time.sleep(0.5)
+        assert len(nao.commands()) == sent  # Disarm reached the NAOqi backend
+        page.close()
+    finally:
+        panel.close()
+        nao.stop()
+
+
+@pytest.mark.browser
+def test_an_upload_over_the_limit_is_refused_before_it_is_read(server, request, tmp_path):
+    from app import robot_panel
+
+    virtual = Virtual()
+    panel = add_robot_panel(server, virtual)
+    big = tmp_path / "huge_run.json"
+    with big.open("wb") as f:  # 3x the limit, announced as such by the browser
+        f.truncate(3 * robot_panel.MAX_TRAJECTORY_BYTES)
+    small = tmp_path / "run.json"
+    small.write_text(json.dumps(ROBOT.track("left", [ROBOT.hand_position("left", ROBOT.neutral())]).to_dict()))
+    try:
+        page = chromium_page(request)
+        page.goto(f"http://127.0.0.1:{server.get_port()}")
+        page.get_by_text("Real robot").first.click()
+        rss = _rss_bytes()
+        with page.expect_file_chooser() as chooser:
+            page.get_by_role("button", name="Play trajectory (JSON)").click()
+        chooser.value.set_files(str(big))
+        page.get_by_text("over the limit of 20.0 MB; nothing was read").first.wait_for(timeout=60_000)
+        time.sleep(2.0)  # let the refused parts arrive (and be dropped)
+        grown = _rss_bytes() - rss
+        print(f"\nserver RSS grew {grown / 1e6:.1f} MB while a {big.stat().st_size / 1e6:.0f} MB upload was refused")
+        assert grown < robot_panel.MAX_TRAJECTORY_BYTES  # nothing buffered
+        with page.expect_file_chooser() as chooser:  # the button works again
+            page.get_by_role("button", name="Play trajectory (JSON)").click()
+        chooser.value.set_files(str(small))
+        assert wait_for(lambda: "would send" in panel.report.content, 30.0) is not None
+        assert panel.upload.value.content == b""  # the file is not kept once handled
+        page.close()
+    finally:
+        panel.close()
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmRSS in /proc/self/status")

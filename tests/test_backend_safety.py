@@ -24,6 +24,7 @@ from robots.backends import (
     parse_robot_url,
     play,
 )
+from tests import waiting
 
 LIMITS = JointLimits.nao()
 NEUTRAL = {"LShoulderPitch": 1.4, "LShoulderRoll": 0.25, "LElbowYaw": -1.2, "LElbowRoll": -0.8, "LWristYaw": 0.0,
@@ -31,13 +32,8 @@ NEUTRAL = {"LShoulderPitch": 1.4, "LShoulderRoll": 0.25, "LElbowYaw": -1.2, "LEl
            "RWristYaw": 0.0, "RHand": 0.3}
 
 
-def wait_for(predicate, timeout: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
+def wait_for(predicate, timeout: float = 10.0) -> bool:
+    return waiting.wait_for(predicate, timeout) is not None
 
 
 # Limits
@@ -180,6 +176,17 @@ def test_simulated_backend_moves_only_when_armed_and_within_the_rate_limit():
         assert backend.send({"LShoulderPitch": 1.2, "LElbowRoll": -0.5}).accepted
         assert wait_for(lambda: backend.measured()["LShoulderPitch"] == 1.2 and
                         backend.measured()["LElbowRoll"] == -0.5)
+        # The rate limit, command by command: no joint moves more than fraction x vmax x max_dt per
+        # command, so the 0.3 rad of LElbowRoll took at least that many commands.
+        state = dict(NEUTRAL)
+        for command in backend.transmitted:
+            for name, angle in command.items():
+                vmax = LIMITS.velocity[LIMITS.names.index(name)]
+                assert abs(angle - state[name]) <= 0.5 * vmax * backend.filter.max_dt + 1e-12
+                state[name] = angle
+        steps = [c for c in backend.transmitted if "LElbowRoll" in c]
+        elbow = LIMITS.velocity[LIMITS.names.index("LElbowRoll")]
+        assert len(steps) >= math.ceil(0.3 / (0.5 * elbow * backend.filter.max_dt))
         assert backend.open_hand("left") and backend.measured()["LHand"] == 1.0
         assert backend.relax() and backend.stiffness == 0.0
         backend.disarm()
@@ -321,3 +328,29 @@ def test_a_real_knotting_export_plays_through_the_dry_run(tmp_path):
     assert report.completed and report.commands
     with pytest.raises(ValueError, match="joint_trajectory"):
         load_trajectory({"knot": "3_1", "joint_trajectory": {"joint_names": ["a"]}})
+
+
+def test_trajectory_times_are_bounded_and_duplicates_interpolate():
+    from robots.backends.playback import MAX_DURATION, Trajectory
+
+    for times in ([0.0, MAX_DURATION + 1], [-0.5, 1.0], [0.0, 1e308]):
+        with pytest.raises(ValueError, match=r"must lie in \[0, 1800\] s"):
+            Trajectory(("LShoulderPitch",), times, [[1.0], [1.2]])
+    # Equal stamps (a hold, or a jump at one instant): interpolation takes the later row after the stamp.
+    t = Trajectory(("LShoulderPitch",), [0.0, 0.0, 1.0, 1.0, 2.0], [[0.0], [0.1], [0.2], [0.5], [0.7]])
+    assert t.at(-1.0)["LShoulderPitch"] == 0.0 and t.at(0.0)["LShoulderPitch"] == pytest.approx(0.1)
+    assert t.at(0.5)["LShoulderPitch"] == pytest.approx(0.15) and t.at(1.5)["LShoulderPitch"] == pytest.approx(0.6)
+    assert t.at(9.0)["LShoulderPitch"] == 0.7
+    flat = Trajectory(("LShoulderPitch",), [3.0, 3.0, 3.0], [[0.0], [0.1], [0.2]])  # all stamps equal
+    assert flat.at(3.0)["LShoulderPitch"] == 0.2 and flat.duration == 3.0
+
+
+def test_the_longest_accepted_dry_run_is_bounded_work():
+    """Two points 30 minutes apart: a step per stream tick, never more (no runaway loop)."""
+    from robots.backends.playback import MAX_DURATION, Trajectory
+
+    start = NEUTRAL["LShoulderPitch"]
+    t = Trajectory(("LShoulderPitch",), [0.0, MAX_DURATION], [[start], [start - 0.4]])
+    report = dry_run(t, speed=1.0, rate_hz=50.0, start=NEUTRAL)
+    assert report.completed and len(report.commands) <= MAX_DURATION * 50 + 1
+    assert report.commands[-1][1]["LShoulderPitch"] == pytest.approx(start - 0.4)

@@ -287,7 +287,7 @@ def test_missing_file_is_a_clear_error(tmp_path):
     missing = tmp_path / "nowhere.urdf"
     with pytest.raises(RobotModelError, match=r"nowhere\.urdf: no such URDF file"):
         load_nao(missing)
-    with pytest.raises(RobotModelError, match="no such URDF file"):
+    with pytest.raises(RobotModelError, match="is a directory, not a URDF file"):
         load_nao(tmp_path)
 
 

@@ -74,24 +74,29 @@ def test_stopping_and_alphabeta_cli(tmp_path):
 
 @pytest.mark.parametrize("argv, words", [
     (["--sigmas", "0,-0.1"], "sigma"),
-    (["--trajectories", "0"], "at least 1"),
+    (["--trajectories", "0"], "1..100000"),
+    (["--trajectories", "1e9"], "whole number"),
+    (["--radius", "1e308"], "(0, 1000]"),
+    (["--vertex-spacing", "nan"], "finite"),
+    (["--max-steps", "10000000"], "1..10000"),
     (["--start", "1,2"], "start"),
     (["--start", "1,a,2"], "start"),
     (["--pairs", "0,0"], "alpha"),
     (["--seed", "-3"], "seed"),
-    (["--gamma", "0"], "> 0"),
+    (["--gamma", "0"], "(0, 1000]"),
 ])
 def test_bad_arguments_exit_with_a_clear_message(argv, words, capsys, tmp_path):
     with pytest.raises(SystemExit) as error:
         main(["study", "noise", "--out", str(tmp_path), "--no-progress", *argv])
-    assert error.value.code != 0
+    assert error.value.code == 2
     err = capsys.readouterr().err
-    assert words in err and "Traceback" not in err
+    assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("argv, words", [
     (["--start", "1,0,0"], "plane"),
     (["--scheduler", "ftp"], "scheduler"),
+    (["--vertex-spacing", "1e-7"], "vertex spacing"),
 ])
 def test_bad_settings_return_nonzero_without_traceback(argv, words, capsys, tmp_path):
     code = main(["study", "noise", "--out", str(tmp_path / "x"), "--no-progress", "--trajectories", "2", *argv])

@@ -33,21 +33,38 @@ def _number(text: str, what: str) -> float:
     return value
 
 
-def _positive(text: str) -> float:
+# Upper limits of what a study may be asked for (the paper's study is 1 m, 1000 x 42 attempts, 200 moves).
+MAX_LENGTH = 1000.0  # [m] lengths and coordinates
+MAX_TRAJECTORIES = 100_000  # per setting
+MAX_MOVES = 10_000  # per path
+MAX_STARTS = 1000
+MAX_WORKERS = 256
+MAX_LEVELS = 100  # noise levels, pairs, ratios
+
+
+def _positive(text: str, limit: float = MAX_LENGTH) -> float:
     value = _number(text, "value")
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    if not 0 < value <= limit:
+        raise argparse.ArgumentTypeError(f"must be in (0, {limit:g}], got {text}")
     return value
 
 
-def _count(text: str) -> int:
+def _positive_upto(limit: float):
+    return lambda text: _positive(text, limit)
+
+
+def _count(text: str, limit: int = MAX_TRAJECTORIES) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    if not 1 <= value <= limit:
+        raise argparse.ArgumentTypeError(f"must be in 1..{limit}, got {value}")
     return value
+
+
+def _count_upto(limit: int):
+    return lambda text: _count(text, limit)
 
 
 def _seed(text: str) -> int:
@@ -64,16 +81,19 @@ def _point(text: str) -> tuple[float, float, float]:
     parts = [p for p in text.replace(",", " ").split() if p]
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"start must be three numbers X,Y,Z [m], got {text!r}")
-    return tuple(_number(p, "start coordinate") for p in parts)  # type: ignore[return-value]
+    values = tuple(_number(p, "start coordinate") for p in parts)
+    if max(abs(v) for v in values) > MAX_LENGTH:
+        raise argparse.ArgumentTypeError(f"start coordinates must lie within {MAX_LENGTH:g} m, got {text!r}")
+    return values  # type: ignore[return-value]
 
 
 def _sigmas(text: str) -> tuple[float, ...]:
     values = tuple(_number(p, "noise std") for p in text.split(",") if p.strip())
-    if not values:
-        raise argparse.ArgumentTypeError("give at least one noise std, e.g. 0,0.1,0.2")
+    if not 1 <= len(values) <= MAX_LEVELS:
+        raise argparse.ArgumentTypeError(f"give 1 to {MAX_LEVELS} noise stds, e.g. 0,0.1,0.2")
     for v in values:
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"noise std (sigma) must be >= 0 m, got {v:g}")
+        if not 0 <= v <= MAX_LENGTH:
+            raise argparse.ArgumentTypeError(f"noise std (sigma) must be in [0, {MAX_LENGTH:g}] m, got {v:g}")
     return values
 
 
@@ -82,15 +102,15 @@ def _pair(text: str) -> tuple[float, float]:
     if len(parts) != 2:
         raise argparse.ArgumentTypeError(f"an alpha,beta pair must be two numbers like 2,1, got {text!r}")
     a, b = (_number(p, "alpha/beta") for p in parts)
-    if a < 0 or b < 0 or (a == 0 and b == 0):
-        raise argparse.ArgumentTypeError(f"alpha and beta must be >= 0 and not both 0, got {text!r}")
+    if not (0 <= a <= 1e6 and 0 <= b <= 1e6) or (a == 0 and b == 0):
+        raise argparse.ArgumentTypeError(f"alpha and beta must be in [0, 1e6] and not both 0, got {text!r}")
     return a, b
 
 
 def _ratio(text: str) -> float:
     value = _number(text, "ratio")
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"alpha/beta ratio must be > 0, got {text}")
+    if not 0 < value <= 1e6:
+        raise argparse.ArgumentTypeError(f"alpha/beta ratio must be in (0, 1e6], got {text}")
     return value
 
 
@@ -103,11 +123,13 @@ def _common(sub: argparse.ArgumentParser, name: str) -> None:
 def _loop_options(sub: argparse.ArgumentParser, max_steps: int) -> None:
     sub.add_argument("--start", type=_point, default=(2.0, 0.0, 2.0), metavar="X,Y,Z",
                      help="start point [m] (default 2,0,2, the authors' scripts)")
-    sub.add_argument("--gamma", type=_positive, default=0.05, help="step length [m] (default 0.05)")
-    sub.add_argument("--max-steps", type=_count, default=max_steps, help=f"most moves per path (default {max_steps})")
-    sub.add_argument("--radius", type=_positive, default=1.0, help="loop radius [m] (default 1)")
-    sub.add_argument("--vertex-spacing", type=_positive, default=0.1, metavar="RAD",
-                     help="angle between loop vertices [rad] (default 0.1: 63 vertices)")
+    sub.add_argument("--gamma", type=_positive, default=0.05, help="step length, at most 1000 m (default 0.05)")
+    sub.add_argument("--max-steps", type=_count_upto(MAX_MOVES), default=max_steps,
+                     help=f"most moves per path, 1..{MAX_MOVES} (default {max_steps})")
+    sub.add_argument("--radius", type=_positive, default=1.0, help="loop radius, at most 1000 m (default 1)")
+    sub.add_argument("--vertex-spacing", type=_positive_upto(2.0944), default=0.1, metavar="RAD",
+                     help="angle between loop vertices, in [6.3e-5, 2 pi/3] rad (at most 100000 vertices; "
+                     "default 0.1: 63 vertices)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -115,7 +137,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     noise = studies.add_parser("noise", help=STUDIES["noise"], description=STUDIES["noise"])
     _common(noise, "noise")
     _loop_options(noise, 200)
-    noise.add_argument("--trajectories", type=_count, default=1000, help="attempts per setting (default 1000)")
+    noise.add_argument("--trajectories", type=_count, default=1000,
+                       help=f"attempts per setting, 1..{MAX_TRAJECTORIES} (default 1000)")
     noise.add_argument("--sigmas", type=_sigmas, default=(0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3), metavar="S,S,...",
                        help="noise std levels [m] (default 0,0.05,...,0.3)")
     noise.add_argument("--pairs", type=_pair, nargs="+", default=[(1.0, 1.0), (2.0, 1.0), (1.0, 2.0)],
@@ -130,19 +153,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     noise.add_argument("--scheduler", default="processes", metavar="WHERE",
                        help="'processes' (default: a spawned local process pool, one worker per core), "
                             "'local' (this process, numba threads on all cores) or a Dask address tcp://HOST:PORT")
-    noise.add_argument("--workers", type=_count, default=None, help="processes for --scheduler processes")
+    noise.add_argument("--workers", type=_count_upto(MAX_WORKERS), default=None,
+                       help=f"processes for --scheduler processes, 1..{MAX_WORKERS}")
 
     stopping = studies.add_parser("stopping", help=STUDIES["stopping"], description=STUDIES["stopping"])
     _common(stopping, "stopping")
     stopping.add_argument("--shapes", nargs="+", choices=("planar", "folded", "double"),
                           default=["planar", "folded", "double"], help="loops (default all three)")
-    stopping.add_argument("--starts", type=_count, default=8, help="start points per loop (default 8)")
+    stopping.add_argument("--starts", type=_count_upto(MAX_STARTS), default=8,
+                          help=f"start points per loop, 1..{MAX_STARTS} (default 8)")
     stopping.add_argument("--height", type=_positive, default=1.0,
                           help="distance of the start ring from the loop, in mean radii (default 1)")
     stopping.add_argument("--ring-radius", type=_positive, default=0.6,
                           help="radius of the start ring, in mean radii (default 0.6)")
     stopping.add_argument("--gamma", type=_positive, default=0.02, help="step length [m] (default 0.02)")
-    stopping.add_argument("--max-steps", type=_count, default=1000, help="most moves per path (default 1000)")
+    stopping.add_argument("--max-steps", type=_count_upto(MAX_MOVES), default=1000,
+                          help=f"most moves per path, 1..{MAX_MOVES} (default 1000)")
 
     alphabeta = studies.add_parser("alphabeta", help=STUDIES["alphabeta"], description=STUDIES["alphabeta"])
     _common(alphabeta, "alphabeta")
@@ -192,6 +218,8 @@ def _run(args: argparse.Namespace) -> int:
         else:
             from . import noise
 
+            if len(args.pairs) > MAX_LEVELS:
+                return _error(f"give at most {MAX_LEVELS} alpha,beta pairs, got {len(args.pairs)}")
             config = noise.NoiseConfig(sigmas=tuple(args.sigmas), pairs=tuple(args.pairs),
                                        kinds=tuple(dict.fromkeys(args.noise)), trajectories=args.trajectories,
                                        seed=args.seed, setup=setup, chunk_size=args.chunk_size)

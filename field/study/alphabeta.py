@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import checks
 from .deformation import OUTCOMES, DeformationSetup, Paths, trajectory_paths
 
 RATIOS = (1.0, math.sqrt(2.0), 2.0, 10.0, 100.0, 1 / math.sqrt(2.0), 0.5, 0.1, 0.01)
@@ -41,9 +42,9 @@ class AlphaBetaResult:
 def alphabeta_study(ratios=RATIOS, setup: DeformationSetup | None = None) -> AlphaBetaResult:
     """One noise-free path per ratio alpha/beta from ``setup.start`` (default: the noise study's setup)."""
     setup = DeformationSetup() if setup is None else setup
-    values = np.asarray(list(ratios), dtype=np.float64)
-    if values.ndim != 1 or len(values) == 0 or not np.all(np.isfinite(values)) or np.any(values <= 0):
-        raise ValueError(f"ratios must be positive finite numbers, got {list(ratios)!r}")
+    values = np.array([checks.positive("ratio alpha/beta", r, unit="") for r in ratios])
+    if not 1 <= len(values) <= 1000:
+        raise ValueError(f"give 1 to 1000 ratios alpha/beta, got {len(values)}")
     paths = [trajectory_paths("isotropic", 0.0, float(r), 1.0, [0], 0, setup) for r in values]
     width = max(p.paths.shape[1] for p in paths)
     merged = Paths(

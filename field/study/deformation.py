@@ -42,6 +42,7 @@ from dataclasses import field as dc_field
 import numba
 import numpy as np
 
+from .. import checks
 from ..insertion import _weighted_direction
 from ..kernels import _FASTMATH, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock
 from ..noise import fill_normals, noise_key
@@ -61,10 +62,9 @@ def circle_vertices(radius: float = 1.0, spacing: float = 0.1, clockwise: bool =
     (the default, as in the authors' scripts) makes B at the centre point -z,
     so a path from a start above the plane is drawn down through the loop.
     """
-    if not (math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius must be a positive length [m], got {radius!r}")
-    if not (math.isfinite(spacing) and 0 < spacing <= 2 * math.pi / 3):
-        raise ValueError(f"vertex spacing must lie in (0, 2 pi / 3] rad, got {spacing!r}")
+    checks.number("radius", radius, 0.0, checks.MAX_COORDINATE, low_open=True, unit="m")
+    smallest = 2 * math.pi / checks.MAX_VERTICES  # at most MAX_VERTICES vertices
+    checks.number("vertex spacing", spacing, smallest, 2 * math.pi / 3, unit="rad")
     count = int(math.floor(2 * math.pi / spacing + 1e-9)) + 1
     if (count - 1) * spacing >= 2 * math.pi - 1e-9:
         count -= 1  # the last angle would repeat the first vertex
@@ -87,20 +87,14 @@ class DeformationSetup:
 
     def __post_init__(self) -> None:
         circle_vertices(self.radius, self.spacing)  # validates both
-        start = tuple(float(v) for v in self.start)
-        if len(start) != 3 or not all(math.isfinite(v) for v in start):
-            raise ValueError(f"start must be 3 finite numbers [m], got {self.start!r}")
+        start = tuple(float(v) for v in checks.coordinates("start", self.start, "(3,)"))
         if start[2] == 0.0:
             raise ValueError("start must not lie in the loop's plane (z = 0): it has no side to approach from")
         object.__setattr__(self, "start", start)
-        if not (math.isfinite(self.gamma) and self.gamma > 0):
-            raise ValueError(f"gamma (step length) must be > 0 m, got {self.gamma!r}")
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1:
-            raise ValueError(f"max_steps must be an integer >= 1, got {self.max_steps!r}")
-        if self.plane not in PLANES:
-            raise ValueError(f"plane must be one of {PLANES}, got {self.plane!r}")
-        if not (math.isfinite(self.core_radius) and self.core_radius > 0):
-            raise ValueError(f"core_radius must be a positive length [m], got {self.core_radius!r}")
+        checks.positive("gamma (step length)", self.gamma)
+        checks.integer("max_steps", self.max_steps, 1, checks.MAX_STEPS)
+        checks.choice("plane", self.plane, PLANES)
+        checks.positive("core_radius", self.core_radius)
 
     def vertices(self) -> np.ndarray:
         return circle_vertices(self.radius, self.spacing, self.clockwise)

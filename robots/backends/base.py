@@ -187,9 +187,16 @@ class RobotBackend(abc.ABC):
             self._update_locked(armed=True, last_refusal=None)
 
     def disarm(self) -> None:
-        """Stop commands at once: after this returns nothing more is transmitted."""
+        """Stop commands at once: after this returns nothing more is transmitted.
+
+        The goal is dropped and a command still under way is cancelled; at most
+        one command is ever under way (the stream waits for it before the next),
+        so nothing issued before the disarm can be delivered after it except
+        that one, when it is already on the wire.
+        """
         with self._lock:
             self.filter.clear_goal()
+            self._cancel_pending()
             if self._status.armed:
                 self._update_locked(armed=False)
 
@@ -267,9 +274,12 @@ class RobotBackend(abc.ABC):
     def _tick(self) -> None:
         with self._lock:
             now = time.monotonic()
-            dt, self._last_step = now - self._last_step, now
             if not (self._status.armed and self._status.connected):
+                self._last_step = now
                 return
+            if not self._transport_ready():
+                return  # the last command is still under way: the next one waits (never a queue)
+            dt, self._last_step = now - self._last_step, now
             command = self.filter.step(dt)
             if not command or all(self._commanded.get(k) == v for k, v in command.items()):
                 return
@@ -316,6 +326,7 @@ class RobotBackend(abc.ABC):
         """Mark the connection lost (disarming); subclasses retry."""
         with self._lock:
             self.filter.clear_goal()
+            self._cancel_pending()
             was = self._status.state
             state = ConnectionState.LOST if was in (ConnectionState.CONNECTED, ConnectionState.LOST) \
                 else ConnectionState.DISCONNECTED if self._closed.is_set() else was
@@ -338,6 +349,14 @@ class RobotBackend(abc.ABC):
                     pass
 
     # Transport
+
+    def _transport_ready(self) -> bool:
+        """Whether the next command may go out now (False while the last one is under way). Under the lock."""
+        return True
+
+    def _cancel_pending(self) -> None:
+        """Cancel a command still under way, if the transport has such a thing. Under the lock."""
+        return None
 
     @abc.abstractmethod
     def _open(self) -> None:

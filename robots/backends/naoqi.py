@@ -4,21 +4,27 @@ One supervisor thread connects, measures and reconnects:
 
 - connect to ``tcp://HOST:9559`` (bounded by ``connect_timeout``), get ``ALMotion``;
 - every ``heartbeat_period`` s ask ``ALMotion.getAngles(joints, True)`` (the
-  measured angles) with a ``heartbeat_timeout``: its round trip is the
-  latency; an error or a timeout, or the session's ``disconnected`` signal,
-  means the connection is lost (within ``heartbeat_period + heartbeat_timeout``,
-  about 0.45 s by default);
+  measured angles) with a timeout: its round trip is the latency; an error or
+  a timeout, or the session's ``disconnected`` signal, means the connection is
+  lost (within ``heartbeat_period`` plus the timeout). The timeout is
+  ``heartbeat_timeout`` when given, else it adapts to the link:
+  :data:`LATENCY_FACTOR` times the slowest of the recent round trips, at least
+  :data:`MIN_HEARTBEAT_TIMEOUT` (0.45 s to detect a hung robot on a LAN; a slow
+  but alive robot behind a 0.3 s link is not reported lost);
 - a lost connection disarms the backend, and reconnection is retried after
   ``backoff_initial`` s, doubling up to ``backoff_max`` s. Re-arming is left to the user.
 
-Commands go out as ``ALMotion.setAngles(names, angles, speed_fraction)``
-(asynchronous: the stream never waits on the network), hands as
+Commands go out as ``ALMotion.setAngles(names, angles, speed_fraction)``,
+asynchronously but one at a time: the stream sends the next command only once
+the last one has returned, so a stalled robot never accumulates a backlog that
+would arrive after a disarm (the disarm cancels the one under way). Hands as
 ``openHand``/``closeHand("LHand" | "RHand")``, stiffness as
 ``setStiffnesses(["LArm", "RArm"], value)``.
 """
 
 from __future__ import annotations
 
+import collections
 import socket
 import threading
 import time
@@ -28,6 +34,10 @@ from robots.backends.exceptions import BackendError, NaoqiUnavailable
 from robots.backends.safety import JointLimits
 
 ARM_CHAINS = ["LArm", "RArm"]
+MIN_HEARTBEAT_TIMEOUT = 0.25  # [s] the adaptive timeout never goes below this
+MAX_HEARTBEAT_TIMEOUT = 10.0  # [s] ... nor above this
+LATENCY_FACTOR = 4.0  # adaptive timeout = this x the slowest recent round trip
+_LATENCY_WINDOW = 20  # round trips remembered for the adaptive timeout
 
 
 def import_qi():
@@ -46,25 +56,31 @@ class NaoqiBackend(RobotBackend):
         url: The NAOqi endpoint, e.g. ``tcp://nao.local:9559`` (see :func:`robots.backends.parse_robot_url`).
         limits, speed_fraction, max_jump, rate_hz: As for :class:`RobotBackend`.
         heartbeat_period: Time between measurements [s].
-        heartbeat_timeout: Longest wait for a measurement before the connection counts as lost [s].
-        connect_timeout: Longest wait for one connection attempt [s].
+        heartbeat_timeout: Longest wait for a measurement before the connection counts as lost [s];
+            None (default): adapt to the measured latency (see the module docs).
+        connect_timeout: Longest wait for one connection attempt [s] (libqi's handshake takes several
+            round trips: about 2 s behind a 0.15 s link).
         backoff_initial: First wait before reconnecting [s]; doubles after each failure...
         backoff_max: ...up to this [s].
     """
 
     def __init__(self, url: str, limits: JointLimits | None = None, *, heartbeat_period: float = 0.2,
-                 heartbeat_timeout: float = 0.25, connect_timeout: float = 2.0, backoff_initial: float = 0.25,
-                 backoff_max: float = 5.0, **options) -> None:
+                 heartbeat_timeout: float | None = None, connect_timeout: float = 10.0,
+                 backoff_initial: float = 0.25, backoff_max: float = 5.0, **options) -> None:
         self._qi = import_qi()
         super().__init__(url, limits, **options)
-        for label, value in [("heartbeat_period", heartbeat_period), ("heartbeat_timeout", heartbeat_timeout),
-                             ("connect_timeout", connect_timeout), ("backoff_initial", backoff_initial),
-                             ("backoff_max", backoff_max)]:
-            if not value > 0:
-                raise ValueError(f"{label} must be > 0 [s], got {value}")
+        for label, value, upper in [("heartbeat_period", heartbeat_period, 10.0),
+                                    ("heartbeat_timeout", heartbeat_timeout, 60.0),
+                                    ("connect_timeout", connect_timeout, 120.0),
+                                    ("backoff_initial", backoff_initial, 60.0), ("backoff_max", backoff_max, 600.0)]:
+            if value is None and label == "heartbeat_timeout":
+                continue
+            if not (isinstance(value, (int, float)) and 0 < value <= upper):
+                raise ValueError(f"{label} must be in (0, {upper:g}] s, got {value!r}")
         self.url = url
         self.heartbeat_period = heartbeat_period
-        self.heartbeat_timeout = heartbeat_timeout
+        self.fixed_heartbeat_timeout = heartbeat_timeout
+        self._round_trips: collections.deque[float] = collections.deque(maxlen=_LATENCY_WINDOW)
         self.connect_timeout = connect_timeout
         self.backoff_initial = backoff_initial
         self.backoff_max = max(backoff_max, backoff_initial)
@@ -89,9 +105,37 @@ class NaoqiBackend(RobotBackend):
             self._supervisor.join(timeout=self.connect_timeout + self.heartbeat_timeout + 1.0)
         self._drop_session()
 
+    @property
+    def heartbeat_timeout(self) -> float:
+        """The current heartbeat timeout [s]: the fixed one, or adapted to the recent round trips."""
+        if self.fixed_heartbeat_timeout is not None:
+            return self.fixed_heartbeat_timeout
+        slowest = max(self._round_trips, default=0.0)
+        return min(max(MIN_HEARTBEAT_TIMEOUT, LATENCY_FACTOR * slowest), MAX_HEARTBEAT_TIMEOUT)
+
+    def _transport_ready(self) -> bool:
+        pending = self._pending
+        if pending is None:
+            return True
+        if not pending.isFinished():
+            return False
+        self._check_pending()  # raises (a lost connection) if it failed
+        self._pending = None
+        return True
+
+    def _cancel_pending(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None and not pending.isFinished():
+            pending.cancel()
+
+    def _tick(self) -> None:
+        try:
+            super()._tick()
+        except BackendError as error:  # the last command failed on the robot's side
+            self._connection_failed(f"command failed: {error}")
+
     def _transmit(self, command: dict[str, float]) -> None:
         motion = self._require_motion()
-        self._check_pending()
         names = list(command)
         self._pending = motion.setAngles(names, [float(command[n]) for n in names], self.speed_fraction,
                                          _async=True)
@@ -183,6 +227,7 @@ class NaoqiBackend(RobotBackend):
         try:
             start = time.monotonic()
             measured = self._read_measured()
+            self._record_round_trip(time.monotonic() - start)
             self._set_measured(measured, time.monotonic() - start)
         except BackendError as error:
             self._connection_failed(str(error))
@@ -210,7 +255,12 @@ class NaoqiBackend(RobotBackend):
             self._connection_failed(f"connection lost: {error}")
             self._drop_session()
             return
-        self._set_measured({n: float(v) for n, v in zip(names, values)}, time.monotonic() - start)
+        round_trip = time.monotonic() - start
+        self._record_round_trip(round_trip)
+        self._set_measured({n: float(v) for n, v in zip(names, values)}, round_trip)
+
+    def _record_round_trip(self, seconds: float) -> None:
+        self._round_trips.append(seconds)
 
     def _on_disconnected(self, session, reason=None) -> None:
         # Called on a libqi thread: take no lock here (libqi may hold its own),
@@ -222,7 +272,9 @@ class NaoqiBackend(RobotBackend):
 
     def _drop_session(self) -> None:
         with self._lock:
-            session, self._session, self._motion, self._pending = self._session, None, None, None
+            self._cancel_pending()
+            session, self._session, self._motion = self._session, None, None
+            self._round_trips.clear()  # a new connection may take another route
         if session is not None:
             self._close_session(session)
 

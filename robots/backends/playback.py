@@ -11,7 +11,9 @@ Accepted documents (a dict, JSON text, or a path to a JSON file):
 - any ``{"joint_names": [...], "samples" | "frames" | "points": [{"t" | "time": s,
   "q" | "angles" | "positions": [...] or {joint: angle}}, ...]}``.
 
-Times are in seconds, angles in radians. Between time stamps the goal is
+Times are in seconds, angles in radians; times lie in [0, :data:`MAX_DURATION`]
+and a file holds at most :data:`MAX_SAMPLES` time stamps, so the work of a
+playback or a dry run is bounded. Between time stamps the goal is
 interpolated linearly, sampled at the backend's stream rate; ``speed`` scales
 time (2.0 plays twice as fast). The safety filter still clamps and rate-limits
 every command, so a trajectory played too fast lags behind rather than
@@ -36,7 +38,10 @@ from robots.backends.safety import DEFAULT_MAX_JUMP, DEFAULT_SPEED_FRACTION, Joi
 _TIME_KEYS = ("t", "time")
 _ANGLE_KEYS = ("q", "angles", "positions")
 _SAMPLE_KEYS = ("samples", "frames", "points")
-MAX_SAMPLES = 1_000_000
+MAX_SAMPLES = 1_000_000  # time stamps in one trajectory
+MAX_DURATION = 1800.0  # [s] latest time stamp accepted (a knot run lasts about a minute)
+MIN_SPEED, MAX_SPEED = 0.1, 10.0  # time scale of a playback (2: twice as fast)
+_SETTLE_ALLOWANCE = 600.0  # [s] a dry run gives up this long after the last time stamp
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,8 @@ class Trajectory:
                              f"got {positions.shape}")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(positions))):
             raise ValueError("trajectory times and angles must be finite")
+        if times[0] < 0 or times[-1] > MAX_DURATION:
+            raise ValueError(f"trajectory times must lie in [0, {MAX_DURATION:g}] s, got {times[0]:g} .. {times[-1]:g}")
         if np.any(np.diff(times) < 0):
             raise ValueError("trajectory times must be non-decreasing")
         if len(set(self.joint_names)) != len(self.joint_names):
@@ -76,8 +83,19 @@ class Trajectory:
         return float(self.times[-1])
 
     def at(self, t: float) -> dict[str, float]:
-        """The goal at time ``t`` [s], interpolated linearly (held before the first and after the last stamp)."""
-        row = np.array([np.interp(t, self.times, self.positions[:, j]) for j in range(len(self.joint_names))])
+        """The goal at time ``t`` [s], interpolated linearly (held before the first and after the last stamp).
+
+        O(log T): a binary search, then one blend of two rows.
+        """
+        times = self.times
+        i = int(np.searchsorted(times, t, side="right"))
+        if i == 0:
+            row = self.positions[0]
+        elif i == len(times):
+            row = self.positions[-1]
+        else:
+            span = times[i] - times[i - 1]  # > 0: searchsorted(right) lands after any equal stamps
+            row = self.positions[i - 1] + (t - times[i - 1]) / span * (self.positions[i] - self.positions[i - 1])
         return {name: float(v) for name, v in zip(self.joint_names, row)}
 
     def restricted(self, names) -> Trajectory:
@@ -166,6 +184,8 @@ def load_trajectory(source) -> Trajectory:
             source = json.loads(source)
         except (json.JSONDecodeError, UnicodeDecodeError) as error:
             raise ValueError(f"trajectory is not JSON: {error}") from error
+        except RecursionError:
+            raise ValueError("trajectory JSON is nested too deeply to be a trajectory") from None
     if not isinstance(source, Mapping):
         raise ValueError(f"a trajectory must be a JSON object, got {type(source).__name__}")
     if "arms" in source:
@@ -269,8 +289,8 @@ def _goals(trajectory: Trajectory, limits: JointLimits) -> tuple[Trajectory, tup
 
 def _check_speed(speed: float) -> float:
     speed = float(speed)
-    if not (math.isfinite(speed) and 0.0 < speed <= 10.0):
-        raise ValueError(f"speed must be in (0, 10], got {speed}")
+    if not (math.isfinite(speed) and MIN_SPEED <= speed <= MAX_SPEED):
+        raise ValueError(f"speed must be in [{MIN_SPEED:g}, {MAX_SPEED:g}], got {speed}")
     return speed
 
 
@@ -297,7 +317,7 @@ def dry_run(trajectory: Trajectory, speed: float = 1.0, limits: JointLimits | No
     dt = 1.0 / rate_hz
     end = controlled.duration / speed
     t, last = 0.0, safety.position
-    max_steps = int((end + 600.0) * rate_hz)  # the last point is reached within 10 minutes at worst
+    max_steps = int(math.ceil((end + _SETTLE_ALLOWANCE) * rate_hz))  # bounded: end <= MAX_DURATION / speed
     for _ in range(max_steps):
         goal = controlled.at(min(t, end) * speed)
         decision = safety.accept(goal)
