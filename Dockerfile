@@ -4,7 +4,9 @@
 #
 # Outside a container knotfield binds 127.0.0.1 only. Inside one, binding all
 # interfaces (0.0.0.0) is intended: the container's network is private and
-# `docker run -p` decides what the host exposes.
+# `docker run -p` decides what the host exposes. Beyond loopback every request
+# needs the token printed in the URL at start (see the container's log), or set
+# your own with `docker run ... knotfield knotfield serve --host 0.0.0.0 --token T`.
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 PIP_NO_CACHE_DIR=1 NUMBA_CACHE_DIR=/opt/knotfield/numba-cache

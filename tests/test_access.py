@@ -102,7 +102,8 @@ def test_beyond_loopback_the_page_needs_the_token_and_then_sets_the_cookie(beyon
     page = urllib.request.urlopen(policy.url(), timeout=10)
     assert page.status == 200 and b"<html" in page.read(2000).lower()
     cookie = page.headers["Set-Cookie"]
-    assert cookie.startswith(f"knotfield-token={policy.token};") and "HttpOnly" in cookie and "SameSite=Strict" in cookie
+    assert cookie.startswith(f"knotfield-token={policy.token};")
+    assert "HttpOnly" in cookie and "SameSite=Strict" in cookie
     assert policy.url() == f"http://127.0.0.1:{port}/?token={policy.token}"
 
 
