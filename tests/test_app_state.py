@@ -307,7 +307,7 @@ def test_busy_port_is_reported_not_changed(capsys):
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        assert not serve.port_is_free("127.0.0.1", port)
+        assert "already in use" in serve.bind_error("127.0.0.1", port)
         args = build_serve_args(["--port", str(port)])
         assert serve.run(args) == 2
     assert "already in use" in capsys.readouterr().err
