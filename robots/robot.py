@@ -11,8 +11,7 @@ import numpy as np
 from robots.base import BasePose
 from robots.description import Description
 from robots.exceptions import RobotModelError
-from robots.ik import POSITION_TOLERANCE, ArmSolver, IKResult
-from robots.kinematics import ArmChain
+from robots.ik import POSITION_TOLERANCE, ArmModel, ArmModelError, ArmSolver, IKResult
 from robots.nao import NAO_URDF
 from robots.trajectory import JointTrajectory, velocity_limited_times
 
@@ -65,16 +64,20 @@ class Robot:
         self._arms: dict[str, tuple[np.ndarray, ArmSolver]] = {}
         for side in SIDES:
             s = side[0]
-            chain = ArmChain.from_joints(
-                str(description.urdf_path), description.chain("torso", f"{s}_wrist"),
-                description.chain(f"{s}_wrist", f"{s}_gripper"),
-            )
-            missing = [name for name in chain.joint_names if name not in self._index]
+            arm_joints = [j.name for j in description.chain("torso", f"{s}_wrist") if j.type != "fixed"]
+            missing = [name for name in arm_joints if name not in self._index]
             if missing:
                 raise RobotModelError(f"{description.urdf_path}: arm joint(s) {missing} are not actuated")
-            index = np.array([self._index[name] for name in chain.joint_names])
-            solver = ArmSolver(chain, description.lower[index], description.upper[index], self._neutral[index])
-            self._arms[side] = (index, solver)
+            try:
+                arm = ArmModel(description.model, arm_joints, f"{s}_gripper",
+                               description.pinocchio_configuration(self._neutral))
+            except ArmModelError as error:
+                raise RobotModelError(f"{description.urdf_path}: {side} arm: {error}") from error
+            index = np.array([self._index[name] for name in arm.joint_names])
+            if not (np.allclose(arm.lower, self._lower[index]) and np.allclose(arm.upper, self._upper[index])):
+                raise RobotModelError(f"{description.urdf_path}: Pinocchio and yourdfpy read different limits "
+                                      f"for the {side} arm")
+            self._arms[side] = (index, ArmSolver(arm, self._neutral[index]))
         root_from_torso, *soles = description.frame_placements(self._neutral, ["torso", "l_sole", "r_sole"])
         self._root_from_torso = root_from_torso
         torso_from_root = np.linalg.inv(root_from_torso)
@@ -114,7 +117,12 @@ class Robot:
 
     def arm_joint_names(self, side: str) -> tuple[str, ...]:
         """The joints the IK moves for ``side``, from the shoulder out."""
-        return self._arms[self._side(side)][1].chain.joint_names
+        return self._arms[self._side(side)][1].arm.joint_names
+
+    def arm_solver(self, side: str) -> ArmSolver:
+        """The IK of ``side``'s arm on its own Pinocchio model (arm angles in :meth:`arm_joint_names` order,
+        points in the :meth:`to_root` frame)."""
+        return self._arms[self._side(side)][1]
 
     def within_limits(self, q: np.ndarray) -> bool:
         """Whether every angle of ``q`` is inside its limits."""
@@ -149,6 +157,10 @@ class Robot:
         self._torso_pose = torso
         self._torso_rotation = torso[:3, :3].copy()
         self._torso_position = torso[:3, 3].copy()
+        # The arms' Pinocchio models work in the URDF root frame.
+        root = torso @ np.linalg.inv(self._root_from_torso)
+        self._root_rotation = root[:3, :3].copy()
+        self._root_position = root[:3, 3].copy()
 
     def torso_pose(self) -> np.ndarray:
         """World transform (4, 4) of the torso frame [m]."""
@@ -159,10 +171,9 @@ class Robot:
 
         Give these to the scene node holding the robot.
         """
-        pose = self.torso_pose() @ np.linalg.inv(self._root_from_torso)
         # Only a rotation about z (descriptions place the torso upright).
-        yaw = math.atan2(pose[1, 0], pose[0, 0])
-        return pose[:3, 3].copy(), np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        yaw = math.atan2(self._root_rotation[1, 0], self._root_rotation[0, 0])
+        return self._root_position.copy(), np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
     def to_torso(self, points: np.ndarray) -> np.ndarray:
         """World points (..., 3) [m] in the torso frame."""
@@ -172,22 +183,28 @@ class Robot:
         """Torso-frame points (..., 3) [m] in the world frame."""
         return np.asarray(points, dtype=float) @ self._torso_rotation.T + self._torso_position
 
+    def to_root(self, points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) [m] in the URDF root frame, the frame of each :meth:`arm_solver`."""
+        return (np.asarray(points, dtype=float) - self._root_position) @ self._root_rotation
+
+    def root_to_world(self, points: np.ndarray) -> np.ndarray:
+        """URDF-root-frame points (..., 3) [m] in the world frame."""
+        return np.asarray(points, dtype=float) @ self._root_rotation.T + self._root_position
+
     # Forward kinematics
 
     def hand_position(self, side: str, q: np.ndarray) -> np.ndarray:
-        """Position of the ``l_gripper`` / ``r_gripper`` frame at ``q``, world frame [m]."""
+        """Position of the ``l_gripper`` / ``r_gripper`` frame at ``q``, world frame [m] (the arm's Pinocchio model)."""
         index, solver = self._arms[self._side(side)]
         q = self._configuration(q, "q")
-        return self.to_world(solver.chain.forward(q[index])[0])
+        return self.root_to_world(solver.hand_pose(q[index])[0])
 
     def frame_position(self, frame: str, q: np.ndarray) -> np.ndarray:
         """Position of any frame of the description at ``q``, world frame [m] (Pinocchio)."""
         q = self._configuration(q, "q")
         if not self._description.model.existFrame(frame):
             raise ValueError(f"no frame {frame!r} in {self.urdf_path.name}")
-        root = self._description.frame_placements(q, [frame])[0]
-        torso = np.linalg.solve(self._root_from_torso, root)
-        return self.to_world(torso[:3, 3])
+        return self.root_to_world(self._description.frame_placements(q, [frame])[0][:3, 3])
 
     # Inverse kinematics
 
@@ -204,15 +221,12 @@ class Robot:
             ValueError: A target, start or direction that is not finite, or a zero direction.
         """
         index, solver = self._arms[self._side(side)]
-        target_torso = self.to_torso(_finite_vector(target, "target", 3))
-        direction = None if pointing is None else self._torso_direction(pointing)
+        target_root = self.to_root(_finite_vector(target, "target", 3))
+        direction = None if pointing is None else self._root_direction(pointing)
         q = self._start(q0)
-        q[index], error, iterations = solver.solve(target_torso, q[index], direction)
-        pointing_error = None
-        if direction is not None:
-            hand_direction = solver.chain.forward(q[index])[1]
-            pointing_error = float(np.arccos(np.clip(hand_direction @ direction, -1.0, 1.0)))
-        return IKResult(q, error <= POSITION_TOLERANCE, float(error), int(iterations), pointing_error)
+        result = solver.solve(target_root, q[index], direction)
+        q[index] = result.q
+        return IKResult(q, result.reached, result.error, result.iterations, result.pointing_error)
 
     def track(self, side: str, path, q0: np.ndarray | None = None, pointing=None,
               speed_fraction: float = 1.0) -> JointTrajectory:
@@ -233,13 +247,13 @@ class Robot:
         directions = None
         if pointing is not None:
             pointing = np.broadcast_to(np.asarray(pointing, dtype=float), path.shape)
-            directions = np.array([self._torso_direction(d) for d in pointing])
+            directions = np.array([self._root_direction(d) for d in pointing])
         start = self._start(q0)
-        angles, errors, hands = solver.track(self.to_torso(path), start[index], directions)
+        angles, errors, hands = solver.track(self.to_root(path), start[index], directions)
         positions = np.repeat(start[None, :], len(path), axis=0)
         positions[:, index] = angles
         times = velocity_limited_times(start, positions, self.velocity_limits, speed_fraction)
-        return JointTrajectory(side, self.joint_names, times, positions, self.to_world(hands), path.copy(),
+        return JointTrajectory(side, self.joint_names, times, positions, self.root_to_world(hands), path.copy(),
                                errors <= POSITION_TOLERANCE)
 
     def _start(self, q0) -> np.ndarray:
@@ -247,12 +261,12 @@ class Robot:
             return self.neutral()
         return np.minimum(np.maximum(self._configuration(q0, "q0"), self._lower), self._upper)
 
-    def _torso_direction(self, direction) -> np.ndarray:
+    def _root_direction(self, direction) -> np.ndarray:
         direction = _finite_vector(direction, "pointing", 3)
         norm = np.linalg.norm(direction)
         if norm == 0.0:
             raise ValueError("pointing must be a non-zero direction")
-        return (direction / norm) @ self._torso_rotation
+        return (direction / norm) @ self._root_rotation
 
 
 def load_nao(urdf: str | Path | None = None, package_dirs: Sequence[str | Path] = ()) -> Robot:

@@ -53,6 +53,54 @@ def test_reaches_random_reachable_targets_from_neutral(nao):
     assert reached / 1000 >= 0.995
 
 
+def test_targets_on_the_workspace_boundary_are_reached_with_the_limits_held_exactly(nao):
+    # Hand positions with one or two joints exactly at a limit: the solution must press those
+    # joints against their limits (the active set) without ever stepping past them.
+    rng = np.random.default_rng(15)
+    reached = 0
+    for k in range(200):
+        side = ("left", "right")[k % 2]
+        index = arm_index(nao, side)
+        q_true = random_arm_configurations(nao, side, 1, 100 + k)[0]
+        for joint in rng.choice(index, size=1 + k % 2, replace=False):
+            q_true[joint] = nao.limits[joint, rng.integers(2)]
+        result = nao.solve_ik(side, nao.hand_position(side, q_true))
+        assert_within_limits(nao, result.q)
+        reached += result.reached
+    assert reached / 200 >= 0.99
+
+
+def test_frame_jacobians_from_pinocchio_match_finite_differences(nao):
+    from robots.ik import PointingTask
+
+    rng = np.random.default_rng(16)
+    for side in ("left", "right"):
+        solver = nao.arm_solver(side)
+        data = solver.arm.new_data()
+        for _ in range(20):
+            q = solver.limits.interior(rng.uniform(0.05, 0.95, 5))
+            hand = solver.arm.hand_state(q, data)
+            position = hand.position.copy()
+            direction = hand.direction.copy()
+            pointing = PointingTask.jacobian(hand)
+            for i in range(5):
+                dq = np.zeros(5)
+                dq[i] = 1e-7
+                moved_position, moved_direction = solver.hand_pose(q + dq)
+                np.testing.assert_allclose((moved_position - position) / 1e-7, hand.jacobian[:3, i], atol=1e-6)
+                np.testing.assert_allclose((moved_direction - direction) / 1e-7, pointing[:, i], atol=1e-6)
+
+
+def test_solves_from_several_threads_agree_with_serial_ones(nao):
+    from concurrent.futures import ThreadPoolExecutor
+
+    targets = [nao.hand_position("left", q) for q in random_arm_configurations(nao, "left", 40, 17)]
+    serial = [nao.solve_ik("left", t).q for t in targets]
+    with ThreadPoolExecutor(4) as pool:
+        threaded = list(pool.map(lambda t: nao.solve_ik("left", t).q, targets))
+    np.testing.assert_array_equal(np.array(threaded), np.array(serial))
+
+
 def test_only_the_solved_arm_moves(nao):
     q0 = nao.neutral()
     q0[nao.joint_names.index("HeadYaw")] = 0.4

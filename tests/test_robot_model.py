@@ -215,7 +215,12 @@ def test_right_hip_follows_the_left(nao):
     assert np.linalg.norm(left - nao.frame_position("l_sole", configuration(nao))) > 0.05
 
 
-def test_arm_chain_matches_pinocchio(nao):
+def test_each_arms_reduced_pinocchio_model_agrees_with_the_whole_body(nao):
+    for side in ("left", "right"):
+        arm = nao.arm_solver(side).arm
+        assert isinstance(arm.model, pin.Model) and arm.model.nq == 5
+        index = [nao.joint_names.index(name) for name in arm.joint_names]
+        np.testing.assert_array_equal(np.column_stack([arm.lower, arm.upper]), nao.limits[index])
     rng = np.random.default_rng(4)
     for _ in range(200):
         q = rng.uniform(nao.limits[:, 0], nao.limits[:, 1])
@@ -303,6 +308,15 @@ def test_a_description_without_nao_frames_is_refused(tmp_path):
     other.write_text("<robot name='box'><link name='base_link'/></robot>")
     with pytest.raises(RobotModelError, match="missing frame"):
         load_nao(other)
+
+
+def test_an_arm_joint_that_is_not_a_bounded_revolute_one_is_refused(tmp_path):
+    shutil.copytree(robots.NAO_URDF.parent / "meshes", tmp_path / "meshes")
+    text = robots.NAO_URDF.read_text().replace('<joint name="LElbowYaw" type="revolute">',
+                                               '<joint name="LElbowYaw" type="continuous">')
+    (tmp_path / "nao.urdf").write_text(text)
+    with pytest.raises(RobotModelError, match=r"nao\.urdf: left arm: arm joint 'LElbowYaw' is not a revolute joint"):
+        load_nao(tmp_path / "nao.urdf")
 
 
 def test_missing_meshes_are_an_error_not_an_invisible_robot(tmp_path):
