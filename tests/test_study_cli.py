@@ -49,7 +49,7 @@ def test_noise_cli_writes_consistent_files(tmp_path, capsys):
     text = (out / "noise.md").read_text()
     assert "held" in text and "| isotropic | 0.30 |" in text
     claims = json.loads((out / "verdict.json").read_text())["claims"]
-    assert {c["verdict"] for c in claims} <= {"held", "did not hold"} and len(claims) == 9
+    assert {c["verdict"] for c in claims} <= {"held", "did not hold", "no failures to locate"} and len(claims) == 9
     assert "attempts in" in capsys.readouterr().out
 
 

@@ -155,11 +155,30 @@ def test_verdict_detects_trends_and_their_absence():
     assert flat["larger beta gives worse quality: (1,2) crosses farther than (1,1)"]
 
 
+def _failure_claim(rows):
+    return next(c for c in verdict.evaluate(rows) if c.claim == "failures are rare and occur only at the highest noise")
+
+
 def test_verdict_failure_claim():
     rows = _rows(1.0, 0.0)
-    assert _by_claim(verdict.evaluate(rows))["failures are rare and occur only at the highest noise"]
-    rows[1]["successes"] -= 1  # a failure at sigma 0.1, not the highest level
-    assert not _by_claim(verdict.evaluate(rows))["failures are rare and occur only at the highest noise"]
+    rows[3]["successes"] -= 2  # two failures at sigma 0.3, the highest level
+    claim = _failure_claim(rows)
+    assert claim.held is True and claim.verdict == "held" and "2 at sigma 0.3" in claim.evidence
+    rows[1]["successes"] -= 1  # and one at sigma 0.1, not the highest level
+    assert _failure_claim(rows).held is False and _failure_claim(rows).verdict == "did not hold"
+    rows = _rows(1.0, 0.0)
+    rows[3]["successes"] -= rows[3]["trajectories"] // 2  # only at the highest level, but far from rare
+    assert _failure_claim(rows).verdict == "did not hold"
+
+
+def test_verdict_without_failures_is_undecided_not_held():
+    claim = _failure_claim(_rows(1.0, 0.0))
+    assert claim.held is None and claim.verdict == "no failures to locate"
+    assert claim.evidence.startswith("0 failures in 12000 attempts") and claim.as_dict()["verdict"] == claim.verdict
+    from app.study.noise import verdict_markdown
+
+    assert "| failures are rare and occur only at the highest noise | **no failures to locate** |" in \
+        verdict_markdown([claim])
 
 
 def test_trend_slope_matches_least_squares_on_raw_values():

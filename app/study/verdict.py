@@ -12,7 +12,8 @@ from the JSON file alone.
   (1, 1)): the difference of the means at each noise level of both kinds. The
   paper says "consistently", so it must have the claimed sign at every level,
   and the difference pooled over levels must lie ``Z`` standard errors from 0.
-- Failures: the failure rate and the noise levels where failures occur.
+- Failures: the failure rate and the noise levels where failures occur; without
+  any failure, where they occur is undecided ("no failures to locate"), not held.
 """
 
 from __future__ import annotations
@@ -29,13 +30,26 @@ RARE = 0.01
 
 @dataclass
 class Claim:
+    """One claim and what the rows say about it.
+
+    Attributes:
+        claim: The claim, as the paper makes it.
+        held: Whether the rows support it; None when they hold no evidence either way.
+        evidence: The figures the verdict rests on.
+        details: Per-setting figures.
+        undecided: The verdict reported when ``held`` is None (says why there is no evidence).
+    """
+
     claim: str
-    held: bool
+    held: bool | None
     evidence: str
     details: list[str] = field(default_factory=list)
+    undecided: str = "no evidence either way"
 
     @property
     def verdict(self) -> str:
+        if self.held is None:
+            return self.undecided
         return "held" if self.held else "did not hold"
 
     def as_dict(self) -> dict:
@@ -160,9 +174,12 @@ def _failure_claim(rows) -> Claim:
         if f:
             where[float(r["sigma"])] = where.get(float(r["sigma"]), 0) + f
     rate = failures / attempts if attempts else math.nan
-    only_top = all(s == top for s in where)
-    held = attempts > 0 and rate < RARE and only_top
     located = ", ".join(f"{n} at sigma {s:g}" for s, n in sorted(where.items())) or "none"
     evidence = (f"{failures} failures in {attempts} attempts ({100 * rate:.3f} %; paper: 14 in 42,000, all at "
                 f"sigma 0.3); where: {located}")
-    return Claim("failures are rare and occur only at the highest noise", held, evidence)
+    text = "failures are rare and occur only at the highest noise"
+    if failures == 0:
+        # Rare, trivially; but where failures occur cannot be judged without any (all() over none is no evidence).
+        return Claim(text, None, evidence, undecided="no failures to locate")
+    held = rate < RARE and all(s == top for s in where)
+    return Claim(text, held, evidence)
