@@ -1,7 +1,9 @@
 """knotfield's field package: the virtual magnetic field of a rope loop, and following it.
 
 Pure computation (NumPy and numba): no robot, no viewer. SI units throughout:
-metres, amperes, tesla, radians. See method.md for the method.
+metres, amperes, tesla, radians. The method: Marzinotto & Stork, "Rope through
+Loop Insertion for Robotic Knotting: A Virtual Magnetic Field Formulation",
+Humanoids 2016.
 
 Main entry points:
 

@@ -184,11 +184,6 @@ class RigidMotion(_Provider):
         """Upper bound of the centroid's acceleration [m/s^2]."""
         return float(np.linalg.norm(self.amplitude)) * self.omega**2
 
-    @property
-    def max_angular_speed(self) -> float:
-        """Upper bound of the angular speed [rad/s]."""
-        return self.angle_amplitude * self.omega
-
     def __call__(self, step: int) -> Loop:
         loop = self.base_at(step)
         t = int(step) * self.dt

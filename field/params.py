@@ -1,4 +1,6 @@
-"""Parameters of the insertion controller (method.md section 1)."""
+"""Parameters of the insertion controller ``x + gamma B_ab / |B_ab|`` (Marzinotto & Stork, Humanoids 2016,
+Sec. "Virtual Magnetic Field-based Rope Insertion": gamma in "Adapting the Biot Savart Law for Control",
+alpha and beta in "Parametrization for Planar Loops")."""
 
 from __future__ import annotations
 
