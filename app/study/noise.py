@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -151,7 +152,12 @@ def aggregate(config: NoiseConfig, results) -> tuple[list[dict], list[dict]]:
 def run_study(config: NoiseConfig, scheduler: str = "local", workers: int | None = None,
               progress: bool = True) -> NoiseStudy:
     t0 = time.perf_counter()
-    results = execute(run_chunk, config.chunks(), scheduler, workers, progress, desc="noise study")
+    chunks = config.chunks()
+    if scheduler == "processes":
+        # Compile the kernel once here, into numba's on-disk cache, so that the workers load it
+        # instead of each compiling it (a fresh install would otherwise wait for every worker).
+        run_chunk(dataclasses.replace(chunks[0], count=1))
+    results = execute(run_chunk, chunks, scheduler, workers, progress, desc="noise study")
     rows, outcomes = aggregate(config, results)
     return NoiseStudy(config, rows, outcomes, time.perf_counter() - t0, scheduler)
 

@@ -8,7 +8,8 @@ computed (the noise is counter-based, see :mod:`field.noise`).
   context: numba's threading layer is not fork-safe), ``workers`` processes
   (default one per core) sharing the cores.
 - ``"local"``: in this process, one chunk after another; each chunk is itself
-  spread over all cores by numba's threads (no worker start-up; what tests use).
+  spread over ``numba.get_num_threads()`` threads, all cores by default (no
+  worker start-up; what tests use).
 - ``"tcp://HOST:PORT"`` (any ``dask.distributed`` address): a Dask cluster. The
   workers must be able to import ``field`` (knotfield installed or on their path).
 """

@@ -36,6 +36,7 @@ paired, which only makes their independent-sample error bars conservative.
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from dataclasses import field as dc_field
 
@@ -43,7 +44,7 @@ import numba
 import numpy as np
 
 from ..insertion import _weighted_direction
-from ..kernels import _FASTMATH, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock
+from ..kernels import _FASTMATH, DEFAULT_CORE_RADIUS, _field_at
 from ..noise import fill_normals, noise_key
 
 NOISE_KINDS = ("isotropic", "cylindrical")
@@ -188,26 +189,28 @@ def _fitted_normal(vx, vy, vz):
     det = b11 * (b22 * b33 - b23 * b23) - b12 * (b12 * b33 - b23 * b13) + b13 * (b12 * b23 - b22 * b13)
     r = min(1.0, max(-1.0, 0.5 * det))
     smallest = q + 2.0 * p * math.cos(math.acos(r) / 3.0 + 2.0 * math.pi / 3.0)
-    # rows of A - smallest I; their largest pairwise cross product spans the null space
-    r0 = (a11 - smallest, a12, a13)
-    r1 = (a12, a22 - smallest, a23)
-    r2 = (a13, a23, a33 - smallest)
-    best = -1.0
-    bx = by = bz = 0.0
-    for u, v in ((r0, r1), (r0, r2), (r1, r2)):
-        cx = u[1] * v[2] - u[2] * v[1]
-        cy = u[2] * v[0] - u[0] * v[2]
-        cz = u[0] * v[1] - u[1] * v[0]
-        size = cx * cx + cy * cy + cz * cz
-        if size > best:
-            best, bx, by, bz = size, cx, cy, cz
+    # Rows of A - smallest I; the largest of their pairwise cross products spans the null space.
+    # (Written out: numba types a loop over a tuple of tuples slowly, and compile time is start-up time.)
+    u0, u1, u2 = a11 - smallest, a12, a13
+    v0, v1, v2 = a12, a22 - smallest, a23
+    w0, w1, w2 = a13, a23, a33 - smallest
+    bx, by, bz = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+    best = bx * bx + by * by + bz * bz
+    cx, cy, cz = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+    size = cx * cx + cy * cy + cz * cz
+    if size > best:
+        bx, by, bz, best = cx, cy, cz, size
+    cx, cy, cz = v1 * w2 - v2 * w1, v2 * w0 - v0 * w2, v0 * w1 - v1 * w0
+    size = cx * cx + cy * cy + cz * cz
+    if size > best:
+        bx, by, bz, best = cx, cy, cz, size
     norm = math.sqrt(best)
     if not norm > 0.0:
         return 0.0, 0.0, 1.0
     return bx / norm, by / norm, bz / norm
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH)
+@numba.njit(cache=True, fastmath=_FASTMATH, nogil=True)
 def _trajectory(j, seed, kind, sigma, alpha, beta, gamma, max_steps, start, nominal, radial, axis,
                 centre, radius, plane_mode, core_radius, vx, vy, vz, core, normals, scratch, path, record):
     """One noisy insertion; returns (outcome, delay, crossing x, y, z, quality)."""
@@ -268,72 +271,6 @@ def _trajectory(j, seed, kind, sigma, alpha, beta, gamma, max_steps, start, nomi
     return 2, -1, np.nan, np.nan, np.nan, np.nan
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, parallel=True)
-def _run_batch(first, count, seed, kind, sigma, alpha, beta, gamma, max_steps, start, nominal, radial,
-               axis, centre, radius, plane_mode, core_radius):
-    n = nominal.shape[0]
-    outcome = np.empty(count, dtype=np.int8)
-    delay = np.empty(count, dtype=np.int32)
-    quality = np.empty(count)
-    crossing = np.empty((count, 3))
-    width = 3 * n if kind == 0 else 2 * n
-    for t in numba.prange(count):
-        vx = np.empty(n)
-        vy = np.empty(n)
-        vz = np.empty(n)
-        core = np.empty(n)
-        normals = np.empty(width)
-        scratch = np.empty((5, max(n, 3)))
-        path = np.empty((1, 3))
-        code, steps, cx, cy, cz, q = _trajectory(
-            numba.uint64(first + t), seed, kind, sigma, alpha, beta, gamma, max_steps, start, nominal, radial,
-            axis, centre, radius, plane_mode, core_radius, vx, vy, vz, core, normals, scratch, path, False)
-        outcome[t] = code
-        delay[t] = steps
-        quality[t] = q
-        crossing[t, 0] = cx
-        crossing[t, 1] = cy
-        crossing[t, 2] = cz
-    return outcome, delay, quality, crossing
-
-
-@numba.njit(cache=True, fastmath=_FASTMATH)
-def _run_paths(indices, seed, kind, sigma, alpha, beta, gamma, max_steps, start, nominal, radial,
-               axis, centre, radius, plane_mode, core_radius):
-    n = nominal.shape[0]
-    count = indices.shape[0]
-    paths = np.full((count, max_steps + 1, 3), np.nan)
-    lengths = np.empty(count, dtype=np.int64)
-    outcome = np.empty(count, dtype=np.int8)
-    delay = np.empty(count, dtype=np.int32)
-    quality = np.empty(count)
-    width = 3 * n if kind == 0 else 2 * n
-    vx = np.empty(n)
-    vy = np.empty(n)
-    vz = np.empty(n)
-    core = np.empty(n)
-    normals = np.empty(width)
-    scratch = np.empty((5, max(n, 3)))
-    path = np.empty((max_steps + 1, 3))
-    for t in range(count):
-        path[:] = np.nan
-        code, steps, cx, cy, cz, q = _trajectory(
-            numba.uint64(indices[t]), seed, kind, sigma, alpha, beta, gamma, max_steps, start, nominal, radial,
-            axis, centre, radius, plane_mode, core_radius, vx, vy, vz, core, normals, scratch, path, True)
-        outcome[t] = code
-        delay[t] = steps
-        quality[t] = q
-        length = steps + 1 if steps >= 0 else 0
-        if length == 0:
-            for k in range(max_steps + 1):
-                if math.isnan(path[k, 0]):
-                    break
-                length = k + 1
-        lengths[t] = length
-        paths[t, :length] = path[:length]
-    return paths, lengths, outcome, delay, quality
-
-
 # ------------------------------------------------------------------ Python API
 def _kernel_args(chunk_or_setting, setup: DeformationSetup):
     nominal = setup.vertices()
@@ -349,11 +286,45 @@ def _kernel_args(chunk_or_setting, setup: DeformationSetup):
     )
 
 
+class _Scratch:
+    """Per-thread scratch arrays of :func:`_trajectory` (``steps`` recorded path points)."""
+
+    def __init__(self, args: tuple, steps: int) -> None:
+        n = len(args[8])  # the nominal vertices
+        self.arrays = (np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                       np.empty(3 * n if args[1] == 0 else 2 * n), np.empty((5, max(n, 3))), np.empty((steps, 3)))
+
+    def run(self, j: int, args: tuple, record: bool):
+        return _trajectory(np.uint64(j), *args, *self.arrays, record)
+
+
 def run_chunk(chunk: Chunk) -> ChunkResult:
-    """Compute one chunk (any process, any machine): the unit of work of every scheduler."""
+    """Compute one chunk (any process, any machine): the unit of work of every scheduler.
+
+    Its trajectories are split over ``numba.get_num_threads()`` threads (the
+    compiled kernel releases the GIL); each is a pure function of its index, so
+    the split changes no number.
+    """
     args = _kernel_args(chunk, chunk.setup)
-    with _parallel_lock:  # numba's workqueue threading layer must not be entered twice at once
-        outcome, delay, quality, crossing = _run_batch(np.uint64(chunk.first), int(chunk.count), *args)
+    count = int(chunk.count)
+    outcome = np.empty(count, dtype=np.int8)
+    delay = np.empty(count, dtype=np.int32)
+    quality = np.empty(count)
+    crossing = np.empty((count, 3))
+
+    def work(block: np.ndarray) -> None:
+        scratch = _Scratch(args, 1)
+        for t in block.tolist():
+            outcome[t], delay[t], crossing[t, 0], crossing[t, 1], crossing[t, 2], quality[t] = \
+                scratch.run(chunk.first + t, args, False)
+
+    threads = max(1, min(numba.get_num_threads(), count))
+    blocks = np.array_split(np.arange(count), threads)
+    if threads == 1:
+        work(blocks[0])
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(work, blocks))
     return ChunkResult(chunk, outcome, delay, quality, crossing)
 
 
@@ -379,4 +350,19 @@ def trajectory_paths(noise: str, sigma: float, alpha: float, beta: float, indice
         raise ValueError("indices must be a 1-D sequence of non-negative integers")
     chunk = Chunk(noise, sigma, alpha, beta, 0, 0, seed, setup)  # validation
     args = _kernel_args(chunk, setup)
-    return Paths(*_run_paths(idx.astype(np.uint64), *args))
+    steps = int(setup.max_steps) + 1
+    paths = np.full((len(idx), steps, 3), np.nan)
+    lengths = np.empty(len(idx), dtype=np.int64)
+    outcome = np.empty(len(idx), dtype=np.int8)
+    delay = np.empty(len(idx), dtype=np.int32)
+    quality = np.empty(len(idx))
+    scratch = _Scratch(args, steps)
+    path = scratch.arrays[-1]
+    for t, j in enumerate(idx.tolist()):
+        path[:] = np.nan
+        outcome[t], delay[t], _, _, _, quality[t] = scratch.run(j, args, True)
+        # Up to the crossing; without one, every recorded point (a vanishing field stops early).
+        length = delay[t] + 1 if delay[t] >= 0 else int(np.count_nonzero(~np.isnan(path[:, 0])))
+        lengths[t] = length
+        paths[t, :length] = path[:length]
+    return Paths(paths, lengths, outcome, delay, quality)
