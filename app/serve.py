@@ -45,9 +45,12 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
     """
     import viser
 
+    import field
     import robots
 
     from .viewer import App
+
+    field.compile_in_background()  # a fresh install serves at once, from NumPy, while numba compiles
 
     if port != 0 and not port_is_free(host, port):
         raise OSError(f"port {port} on {host} is already in use; pick another with --port (or --port 0)")
@@ -64,7 +67,7 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
         app.robot_panel = add_robot_panel(server, lambda: robot.to_cfg(app.state.snapshot().q), url=robot_url,
                                           speed_fraction=speed_fraction, max_jump=max_jump)
         app.timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot)
-        if not app.worker.wait(timeout=60.0):  # the first recompute also warms the compiled kernels
+        if not app.worker.wait(timeout=60.0):  # the scene is drawn before "ready" is printed
             raise RuntimeError("the first recompute did not finish within 60 s")
     except BaseException:
         server.stop()

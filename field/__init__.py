@@ -14,9 +14,12 @@ Main entry points:
   whole path, or tick by tick with the stopping rules and measured feedback.
 - :func:`field_lines`: batched field lines with |B| for drawing.
 - :mod:`field.deformations`: the paper's disturbances as per-step loop providers.
+- :func:`compile_in_background`, :func:`compiled_kernels_ready`: answer at once on
+  a fresh install, from NumPy references, while numba compiles (:mod:`field.compiled`).
 """
 
 from . import deformations
+from .compiled import compile_in_background, compile_kernels, compiled_kernels_ready, wait_for_compiled_kernels
 from .field import biot_savart
 from .field_lines import FieldLines, field_lines
 from .insertion import Insertion, InsertionController, StopReason, insert, next_reference, weighted_field
@@ -36,11 +39,15 @@ __all__ = [
     "Plane",
     "StopReason",
     "biot_savart",
+    "compile_in_background",
+    "compile_kernels",
+    "compiled_kernels_ready",
     "deformations",
     "field_lines",
     "insert",
     "next_reference",
     "solid_angle",
+    "wait_for_compiled_kernels",
     "weighted_field",
     "wire_distance",
 ]

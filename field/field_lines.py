@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock, _soa
+from .compiled import use_compiled
+from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _parallel_lock, _soa, unit_field_numpy
 from .loop import Loop
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -139,6 +140,78 @@ def _trace(seeds, vertices, core_radius, scale, step, max_steps, lo, hi):
     return points, magnitude, lengths, ends
 
 
+def _trace_half_numpy(seeds, sign, step, steps, vertices, core_radius, scale, lo, hi):
+    """NumPy reference of :func:`_trace_half`, all seeds at once: points (L, steps+1, 3), |B|, counts, end codes."""
+    count = len(seeds)
+    points = np.zeros((count, steps + 1, 3))
+    magnitude = np.zeros((count, steps + 1))
+    written = np.zeros(count, dtype=np.int64)
+    ends = np.full(count, int(LineEnd.STEP_LIMIT), dtype=np.int64)
+    x = seeds.copy()
+    live = np.arange(count)
+    for k in range(steps + 1):
+        b = unit_field_numpy(x[live], vertices, core_radius)
+        norm = np.sqrt(np.einsum("ij,ij->i", b, b))
+        points[live, k] = x[live]
+        magnitude[live, k] = norm * scale
+        written[live] = k + 1
+        done = np.zeros(len(live), dtype=bool)
+        if k > 0:
+            if k > 8:
+                gap = x[live] - seeds[live]
+                closed = np.einsum("ij,ij->i", gap, gap) < step * step
+                points[live[closed], k] = seeds[live[closed]]
+                magnitude[live[closed], k] = magnitude[live[closed], 0]
+                ends[live[closed]] = LineEnd.CLOSED
+                done |= closed
+            outside = ~done & (np.any(x[live] < lo, axis=1) | np.any(x[live] > hi, axis=1))
+            ends[live[outside]] = LineEnd.LEFT_REGION
+            done |= outside
+        if k == steps:
+            ends[live[~done]] = LineEnd.STEP_LIMIT
+            break
+        vanished = ~done & ~(norm > 0.0)
+        ends[live[vanished]] = LineEnd.ZERO_FIELD
+        done |= vanished
+        live, b, norm = live[~done], b[~done], norm[~done]
+        if not len(live):
+            break
+        middle = x[live] + (0.5 * step * sign / norm)[:, None] * b
+        b = unit_field_numpy(middle, vertices, core_radius)
+        norm = np.sqrt(np.einsum("ij,ij->i", b, b))
+        vanished = ~(norm > 0.0)
+        ends[live[vanished]] = LineEnd.ZERO_FIELD
+        live, b, norm = live[~vanished], b[~vanished], norm[~vanished]
+        x[live] = x[live] + (step * sign / norm)[:, None] * b
+        if not len(live):
+            break
+    return points, magnitude, written, ends
+
+
+def _trace_numpy(seeds, vertices, core_radius, scale, step, max_steps, lo, hi):
+    """NumPy reference of :func:`_trace` (same arguments, same results to rounding)."""
+    count = len(seeds)
+    half = max_steps // 2
+    width = 2 * half + 1
+    points = np.zeros((count, width, 3))
+    magnitude = np.zeros((count, width))
+    lengths = np.zeros(count, dtype=np.int64)
+    ends = np.zeros((count, 2), dtype=np.int64)
+    forward = _trace_half_numpy(seeds, 1.0, step, half, vertices, core_radius, scale, lo, hi)
+    backward = _trace_half_numpy(seeds, -1.0, step, half, vertices, core_radius, scale, lo, hi)
+    for i in range(count):
+        nf, ef = int(forward[2][i]), int(forward[3][i])
+        nb, eb = (int(backward[2][i]), int(backward[3][i])) if ef != LineEnd.CLOSED else (1, ef)
+        # Backwards half reversed (its seed left out), then the forward half from the seed.
+        points[i, : nb - 1] = backward[0][i, nb - 1 : 0 : -1]
+        magnitude[i, : nb - 1] = backward[1][i, nb - 1 : 0 : -1]
+        points[i, nb - 1 : nb - 1 + nf] = forward[0][i, :nf]
+        magnitude[i, nb - 1 : nb - 1 + nf] = forward[1][i, :nf]
+        lengths[i] = nb - 1 + nf
+        ends[i] = eb, ef
+    return points, magnitude, lengths, ends
+
+
 def seed_points(loop: Loop, count: int) -> np.ndarray:
     """``count`` seeds spread over the loop's centroid fan (a spanning surface).
 
@@ -193,10 +266,12 @@ def field_lines(
     c = loop.centroid
     extent = float(np.max(np.linalg.norm(loop.vertices - c, axis=1)))
     lo, hi = c - region_scale * extent, c + region_scale * extent
-    with _parallel_lock:
-        points, magnitude, lengths, ends = _trace(
-            seeds, loop.vertices, core_radius, abs(_K * current), float(step), int(max_steps), lo, hi
-        )
+    args = (seeds, loop.vertices, float(core_radius), abs(_K * current), float(step), int(max_steps), lo, hi)
+    if use_compiled():
+        with _parallel_lock:
+            points, magnitude, lengths, ends = _trace(*args)
+    else:
+        points, magnitude, lengths, ends = _trace_numpy(*args)
     if current < 0:  # the lines are the same curves, ordered the other way
         points, magnitude = _reverse_valid(points, lengths), _reverse_valid(magnitude, lengths)
         ends = ends[:, ::-1].copy()

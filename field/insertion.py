@@ -34,8 +34,20 @@ from typing import Literal
 import numba
 import numpy as np
 
+from .compiled import use_compiled
 from .field import biot_savart
-from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _soa, _solid_angle_at, _wire_distance_at
+from .kernels import (
+    _FASTMATH,
+    _K,
+    DEFAULT_CORE_RADIUS,
+    _field_at,
+    _soa,
+    _solid_angle_at,
+    _wire_distance_at,
+    solid_angle_numpy,
+    unit_field_numpy,
+    wire_distance_numpy,
+)
 from .loop import Loop
 from .params import InsertionParams
 
@@ -200,6 +212,59 @@ def _follow_static(path, bmag, omega, state, vertices, core_radius, normal, scal
     return max_steps, 2
 
 
+def _fan_crossing_numpy(p, q, vertices, centroid) -> np.ndarray:
+    """NumPy reference of :func:`_fan_crossing` (all fan triangles at once)."""
+    d = q - p
+    e1 = vertices - centroid
+    e2 = np.roll(vertices, -1, axis=0) - centroid
+    h = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = np.where(np.abs(det) < 1e-300, np.nan, 1.0 / det)
+        s = p - centroid
+        u = (h @ s) * inverse
+        qv = np.cross(s, e1)
+        v = (qv @ d) * inverse
+        t = np.einsum("ij,ij->i", e2, qv) * inverse
+        hit = (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0) & (t >= 0.0) & (t <= 1.0)
+    best = float(t[hit].min()) if hit.any() else 0.5
+    return p + best * d
+
+
+def _step_numpy(k, path, bmag, omega, state, vertices, core_radius, normal, scale, alpha, beta, gamma,
+                rule, hysteresis, wire_tolerance, max_steps) -> int:
+    """NumPy reference of :func:`_step` on the loop's ``vertices`` (same stop codes, same buffers)."""
+    x = path[k]
+    point = x[None, :]
+    b = unit_field_numpy(point, vertices, core_radius)[0] * scale
+    bmag[k] = math.sqrt(float(b @ b))
+    omega[k] = solid_angle_numpy(point, vertices)[0]
+    if k > 0:
+        jump = omega[k] - omega[k - 1]
+        if abs(jump) > 2.0 * math.pi:
+            state[_LINKING] -= round(jump / (4.0 * math.pi))
+            state[_CROSS_INDEX] = k
+            state[_CROSS_X:_CROSS_Z + 1] = _fan_crossing_numpy(path[k - 1], x, vertices, vertices.mean(axis=0))
+            state[_PEAK] = max(bmag[k - 1], bmag[k])
+        state[_PEAK] = max(state[_PEAK], bmag[k])
+    if wire_distance_numpy(point, vertices)[0] < wire_tolerance:
+        return 3
+    if k > 0:
+        if rule == 0 and bmag[k] < bmag[k - 1]:
+            return 1
+        if rule == 1 and state[_LINKING] != 0 and bmag[k] < (1.0 - hysteresis) * state[_PEAK]:
+            return 1
+    if k >= max_steps:
+        return 2
+    normal_part = float(b @ normal)
+    w = alpha * (b - normal_part * normal) + beta * normal_part * normal
+    norm = math.sqrt(float(w @ w))
+    if not norm > 0.0 or not math.isfinite(norm):
+        return 4
+    path[k + 1] = x + gamma * w / norm
+    return 0
+
+
 def _new_buffers(start: np.ndarray, max_steps: int):
     path = np.empty((max_steps + 2, 3))
     path[0] = start
@@ -235,10 +300,20 @@ def insert(
     if isinstance(loop, Loop):
         max_steps = _check_max_steps(max_steps)
         path, bmag, omega, state = _new_buffers(start, max_steps)
-        stop, code = _follow_static(path, bmag, omega, state, loop.vertices, core_radius, loop.plane().normal,
-                                    _K * params.current, params.alpha, params.beta, params.gamma,
-                                    _RULES[_check_rule(stopping)], _check_hysteresis(hysteresis),
-                                    _wire_tolerance(wire_tolerance, params), max_steps)
+        settings = (float(_K * params.current), float(params.alpha), float(params.beta), float(params.gamma),
+                    _RULES[_check_rule(stopping)], _check_hysteresis(hysteresis),
+                    _wire_tolerance(wire_tolerance, params), max_steps)
+        normal = np.ascontiguousarray(loop.plane().normal, dtype=np.float64)
+        if use_compiled():
+            stop, code = _follow_static(path, bmag, omega, state, loop.vertices, float(core_radius), normal,
+                                        *settings)
+        else:
+            stop, code = max_steps, 2
+            for k in range(max_steps + 1):
+                code = _step_numpy(k, path, bmag, omega, state, loop.vertices, float(core_radius), normal, *settings)
+                if code != 0:
+                    stop = k
+                    break
         return _result(path, bmag, state, stop, code)
     if not callable(loop):
         raise ValueError(f"loop must be a Loop or a callable step -> Loop, got {type(loop).__name__}")
@@ -277,7 +352,7 @@ class InsertionController:
         self._hysteresis = _check_hysteresis(hysteresis)
         self._wire_tolerance = _wire_tolerance(wire_tolerance, params)
         self._max_steps = _check_max_steps(max_steps)
-        self._core_radius = core_radius
+        self._core_radius = float(core_radius)
         self._path, self._bmag, self._omega, self._state = _new_buffers(np.zeros(3), self._max_steps)
         self._k = 0
         self._code = 0
@@ -305,13 +380,18 @@ class InsertionController:
             raise ValueError(f"loop must be a Loop, got {type(loop).__name__}")
         k = self._k
         self._path[k] = _check_point(position, "position")
-        vx, vy, vz, core = _soa(loop.vertices, self._core_radius)
-        if self._scratch.shape[1] != len(vx):
-            self._scratch = np.empty((5, len(vx)))
         p = self.params
-        self._code = _step(k, self._path, self._bmag, self._omega, self._state, vx, vy, vz, core,
-                           loop.plane().normal, _K * p.current, p.alpha, p.beta, p.gamma, self._rule,
-                           self._hysteresis, self._wire_tolerance, self._max_steps, self._scratch)
+        settings = (float(_K * p.current), float(p.alpha), float(p.beta), float(p.gamma), self._rule,
+                    self._hysteresis, self._wire_tolerance, self._max_steps)
+        normal = np.ascontiguousarray(loop.plane().normal, dtype=np.float64)
+        buffers = (k, self._path, self._bmag, self._omega, self._state)
+        if use_compiled():
+            vx, vy, vz, core = _soa(loop.vertices, self._core_radius)
+            if self._scratch.shape[1] != len(vx):
+                self._scratch = np.empty((5, len(vx)))
+            self._code = _step(*buffers, vx, vy, vz, core, normal, *settings, self._scratch)
+        else:
+            self._code = _step_numpy(*buffers, loop.vertices, self._core_radius, normal, *settings)
         self._k = k + 1
         return None if self._code != 0 else self._path[k + 1].copy()
 

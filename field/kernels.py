@@ -13,14 +13,15 @@ like ``d / (d^2 + eps^2)`` (a wire of finite thickness), so points on or near th
 wire give finite values, never NaN or inf. Far from the wire (d >> eps) the
 relative change is (eps/d)^2, i.e. nothing at the default 1e-9 m.
 
-Two implementations of the same formula:
+Each kernel has two implementations of the same formula: a plain NumPy
+reference (``*_numpy``: tests, and what serves while the compiled kernels are
+being compiled, see :mod:`field.compiled`) and a numba kernel (parallel over
+points where it pays, cached on disk so a second start pays no compile time).
+The public functions (:func:`segment_field`, :func:`solid_angle`,
+:func:`wire_distance`) pick one.
 
-- :func:`segment_field_numpy`: the plain NumPy reference (tests, fallback).
-- :func:`segment_field`: compiled with numba (parallel over points, cached on
-  disk so a second start pays no compile time).
-
-Both take the loop as ``(n, 3)`` vertices, closed implicitly (segment i joins
-vertex i to vertex i+1 mod n), and return B [T] per unit of ``current`` [A].
+All take the loop as ``(n, 3)`` vertices, closed implicitly (segment i joins
+vertex i to vertex i+1 mod n); fields are B [T] per unit of ``current`` [A].
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ import threading
 
 import numba
 import numpy as np
+
+from .compiled import use_compiled
 
 MU0 = 4e-7 * math.pi
 """Vacuum permeability [H/m] (the classical value the method is stated in)."""
@@ -50,14 +53,16 @@ def segment_field_numpy(
     core_radius: float = DEFAULT_CORE_RADIUS,
 ) -> np.ndarray:
     """B [T] at ``points (M, 3)`` [m] of the closed polyline ``vertices (n, 3)`` [m]."""
+    return _K * current * unit_field_numpy(points, vertices, core_radius)
+
+
+def unit_field_numpy(points: np.ndarray, vertices: np.ndarray, core_radius: float) -> np.ndarray:
+    """``B / (mu0 I / 4 pi)`` [1/m] at ``points (M, 3)``: the sum the compiled ``_field_at`` accumulates."""
     # Chunked over points so the (M, n, 3) temporaries stay around 100 MB at most.
     chunk = max(1, 2_000_000 // len(vertices))
     if len(points) > chunk:
         return np.concatenate(
-            [
-                segment_field_numpy(points[i : i + chunk], vertices, current, core_radius)
-                for i in range(0, len(points), chunk)
-            ]
+            [unit_field_numpy(points[i : i + chunk], vertices, core_radius) for i in range(0, len(points), chunk)]
         )
     a = vertices
     b = np.roll(vertices, -1, axis=0)
@@ -72,7 +77,7 @@ def segment_field_numpy(
     n12 = n1 * n2
     denominator = np.maximum(n12 * (c_sq + core_radius**2 * length_sq[None, :]), 1e-300)
     factor = (n1 + n2) * (n12 - dot) / denominator
-    return _K * current * np.einsum("mn,mnk->mk", factor, c)
+    return np.einsum("mn,mnk->mk", factor, c)
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
@@ -173,8 +178,10 @@ def segment_field(
     current: float = 1.0,
     core_radius: float = DEFAULT_CORE_RADIUS,
 ) -> np.ndarray:
-    """Compiled twin of :func:`segment_field_numpy` (same arguments, same result)."""
+    """B [T] at ``points (M, 3)`` [m] of the closed polyline ``vertices (n, 3)`` [m], compiled when ready."""
     points, vertices = _f64(points), _f64(vertices)
+    if not use_compiled():
+        return segment_field_numpy(points, vertices, current, core_radius)
     scale = _K * float(current)
     if points.shape[0] < _PARALLEL_MIN_POINTS:
         return _field_serial(points, vertices, scale, float(core_radius))
@@ -260,12 +267,37 @@ def _wire_distances(points, vertices):
 
 def solid_angle(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Solid angle [sr] subtended by the loop's centroid fan at ``points (M, 3)`` [m]."""
-    return _solid_angles(_f64(points), _f64(vertices))
+    points, vertices = _f64(points), _f64(vertices)
+    return _solid_angles(points, vertices) if use_compiled() else solid_angle_numpy(points, vertices)
 
 
 def wire_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Distance [m] from each of ``points (M, 3)`` to the closed polyline ``vertices``."""
-    return _wire_distances(_f64(points), _f64(vertices))
+    points, vertices = _f64(points), _f64(vertices)
+    return _wire_distances(points, vertices) if use_compiled() else wire_distance_numpy(points, vertices)
+
+
+def solid_angle_numpy(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """NumPy reference of :func:`solid_angle` (Van Oosterom & Strackee per fan triangle)."""
+    a = vertices.mean(axis=0) - points  # (M, 3): to the fan's apex, the centroid
+    b = vertices[None, :, :] - points[:, None, :]  # (M, n, 3)
+    e = np.roll(b, -1, axis=1)
+    na = np.linalg.norm(a, axis=1)[:, None]
+    nb = np.linalg.norm(b, axis=2)
+    ne = np.linalg.norm(e, axis=2)
+    triple = np.einsum("mk,mnk->mn", a, np.cross(b, e))
+    denominator = (na * nb * ne + np.einsum("mk,mnk->mn", a, b) * ne + np.einsum("mk,mnk->mn", a, e) * nb
+                   + np.einsum("mnk,mnk->mn", b, e) * na)
+    return 2.0 * np.arctan2(triple, denominator).sum(axis=1)
+
+
+def wire_distance_numpy(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """NumPy reference of :func:`wire_distance`."""
+    s = np.roll(vertices, -1, axis=0) - vertices  # (n, 3)
+    p = points[:, None, :] - vertices[None, :, :]  # (M, n, 3)
+    t = np.clip(np.einsum("mnk,nk->mn", p, s) / np.einsum("nk,nk->n", s, s), 0.0, 1.0)
+    d = p - t[:, :, None] * s
+    return np.sqrt(np.einsum("mnk,mnk->mn", d, d).min(axis=1))
 
 
 def _f64(array) -> np.ndarray:

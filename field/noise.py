@@ -13,6 +13,8 @@ import math
 import numba
 import numpy as np
 
+from .compiled import use_compiled
+
 _U64 = numba.uint64
 _TWO_PI = 2.0 * math.pi
 
@@ -62,5 +64,40 @@ def standard_normal(seed: int, stream: int, step: int, shape) -> np.ndarray:
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
             raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
     out = np.empty(int(np.prod(shape)))
-    _fill_block(int(seed), int(stream), int(step), out)
+    if use_compiled():
+        _fill_block(int(seed), int(stream), int(step), out)
+    else:
+        _fill_block_numpy(int(seed), int(stream), int(step), out)
     return out.reshape(shape)
+
+
+# NumPy reference of the kernels above: the same integer hashing (exact), the
+# same Box-Muller (equal to rounding in the last place at most).
+_MASK = (1 << 64) - 1
+
+
+def _mix_int(x: int) -> int:
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
+
+
+def _mix_array(x: np.ndarray) -> np.ndarray:
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+def _fill_block_numpy(seed: int, stream: int, step: int, out: np.ndarray) -> None:
+    """NumPy reference of :func:`_fill_block`."""
+    k = _mix_int((seed + 0x9E3779B97F4A7C15) & _MASK)
+    k = _mix_int(k ^ ((stream * 0xD1B54A32D192ED03) & _MASK))
+    key = _mix_int(k ^ ((step * 0x8CB92BA72F3D8DD7) & _MASK))
+    m = out.shape[0]
+    i = np.arange(2 * ((m + 1) // 2), dtype=np.uint64)
+    bits = _mix_array(np.uint64(key) + i * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(11)
+    uniform = (bits.astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
+    radius = np.sqrt(-2.0 * np.log(uniform[0::2]))
+    angle = _TWO_PI * uniform[1::2]
+    out[0::2] = (radius * np.cos(angle))[: (m + 1) // 2]
+    out[1::2] = (radius * np.sin(angle))[: m // 2]

@@ -9,10 +9,11 @@ import importlib
 BENCHMARKS: dict[str, str] = {
     "field": "Biot-Savart kernel throughput, field lines and insertion",
     "app": "browser app server side: change -> flush latency, live ticks/s, startup",
-    "robot": "NAO arm IK: cold solves, warm tracking points, a 400-point track",
+    "robot": "NAO arm IK against pink on the same targets: cold solves, warm tracking points, a 400-point track",
     "knot": "knot tying in the MuJoCo rope simulation: wall time, real-time ratio",
     "timeline": "knot timeline panel: scrub -> scene updated + flushed, replay lag at 1x",
     "study": "the full default noise study (42,000 attempts): time, field/noise split, peak memory",
+    "startup": "fresh install (empty numba cache) against warm start: serve, study and tie until work starts",
 }
 
 
