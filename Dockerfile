@@ -15,8 +15,9 @@ COPY pyproject.toml README.md ./
 COPY field field
 COPY robots robots
 COPY app app
-RUN pip install . \
-    && python -c "import field; L = field.Loop.circle(0.1); field.field_lines(L, 2, 10); field.insert(L, (0, 0, -0.2))"
+# Compile every numba kernel into the image's cache at build time, so the container starts warm. From /,
+# so that the installed package is compiled (numba's cache is per source path), not the copy in WORKDIR.
+RUN pip install . && cd / && python -m field.compiled
 
 EXPOSE 8080
 CMD ["knotfield", "serve", "--host", "0.0.0.0", "--port", "8080"]
