@@ -17,7 +17,7 @@ COPY robots robots
 COPY app app
 # Compile every numba kernel into the image's cache at build time, so the container starts warm. From /,
 # so that the installed package is compiled (numba's cache is per source path), not the copy in WORKDIR.
-RUN pip install . && cd / && python -m field.compiled
+RUN pip install . && cd / && python -m field.precompile
 
 EXPOSE 8080
 CMD ["knotfield", "serve", "--host", "0.0.0.0", "--port", "8080"]

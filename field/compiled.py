@@ -9,7 +9,7 @@ first: until the compiled kernels are ready, :func:`field.biot_savart`,
 :class:`field.InsertionController`, :func:`field.solid_angle`,
 :func:`field.wire_distance` and the noise of :mod:`field.deformations` compute
 with NumPy references of the same formulas (the same results to rounding,
-a few times slower). A child process (``python -m field.compiled
+a few times slower). A child process (``python -m field.precompile
 --background``) compiles the kernels into numba's cache on another core, then
 this process loads them and switches over; :func:`compiled_kernels_ready` says
 which is in use.
@@ -17,7 +17,7 @@ which is in use.
 The study kernels (:mod:`field.study`) have no NumPy twin (a study's numbers
 must not depend on when they were computed); they compile on first use.
 
-``python -m field.compiled`` compiles every kernel (the Dockerfile runs it at build time).
+``python -m field.precompile`` compiles every kernel (the Dockerfile runs it at build time).
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def _compile_then_switch() -> None:
     # process's GIL; loading the cached kernels here then takes a fraction of a second.
     package_root = str(Path(__file__).resolve().parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")])))
-    child = subprocess.run([sys.executable, "-m", "field.compiled", "--background"], env=env,
+    child = subprocess.run([sys.executable, "-m", "field.precompile", "--background"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if child.returncode != 0:
         print(f"field: compiling the kernels in a child process failed ({child.stderr.strip()[-500:]}); "
@@ -120,26 +120,8 @@ def compile_kernels(study: bool = True) -> None:
         trajectory_paths("cylindrical", 0.1, 1.0, 1.0, [0])
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv not in ([], ["--background"]):
-        print("usage: python -m field.compiled [--background]", file=sys.stderr)
-        return 2
-    background = argv == ["--background"]
-    if background:
-        if hasattr(os, "nice"):
-            os.nice(10)  # the process that asked for it is serving: let it have the CPU first
-        threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
-    compile_kernels(study=not background)
-    return 0
-
-
-def _exit_with_parent(parent: int) -> None:
+def exit_with_parent(parent: int) -> None:
     """A background compile is for its parent only: stop when the parent has gone (Ctrl-C on ``serve``)."""
     while os.getppid() == parent:
         time.sleep(0.5)
     os._exit(0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

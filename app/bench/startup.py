@@ -2,7 +2,7 @@
 
 "Fresh" is a new process with a new, empty ``NUMBA_CACHE_DIR``: nothing
 compiled, as right after ``pip install``. "Warm" is a new process with a cache
-that ``python -m field.compiled`` (what the Dockerfile runs) filled. Times are
+that ``python -m field.precompile`` (what the Dockerfile runs) filled. Times are
 from process start:
 
 - ``knotfield serve``: the page answers (HTTP 200) and the websocket delivers
@@ -163,7 +163,7 @@ def main(quick: bool = False) -> int:
         takeover = float(_time_until([sys.executable, "-c", _TAKEOVER_PROBE], fresh(), rb"took over", "stdout"))
         warm = fresh()
         began = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "field.compiled"], cwd=ROOT, env=_env(warm), check=True)
+        subprocess.run([sys.executable, "-m", "field.precompile"], cwd=ROOT, env=_env(warm), check=True)
         full_compile = time.perf_counter() - began
         http, gui, scene = serve_times(warm)
         rows.append(("serve, warm", http, gui, scene))
@@ -180,7 +180,7 @@ def main(quick: bool = False) -> int:
     print(f"fresh serve: the compiled kernels took over after {takeover:.2f} s (NumPy references until then)")
     print(f"knotfield study noise, progress bar's first move: fresh {study['fresh']:.2f} s, warm {study['warm']:.2f} s")
     print(f"robots.knotting.tie, first simulated tick: fresh {tie['fresh']:.2f} s, warm {tie['warm']:.2f} s")
-    print(f"python -m field.compiled (every kernel, what the Dockerfile runs): {full_compile:.2f} s")
+    print(f"python -m field.precompile (every kernel, what the Dockerfile runs): {full_compile:.2f} s")
     misses = [label for label, value in (("serve scene drawn, fresh", rows[0][3]), ("study, fresh", study["fresh"]),
                                          ("tie, fresh", tie["fresh"])) if value >= TARGET_S]
     print(f"TARGET MISSED (< {TARGET_S:.0f} s): {', '.join(misses)}" if misses else

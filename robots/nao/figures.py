@@ -1,8 +1,9 @@
 """NAO H25 V5 published kinematic figures: joints, frames, masses.
 
 The source is Aldebaran's published "H25 links" tables (NAO H25 V5: joint
-origins, axes, limits and speeds, link masses), transcribed below. Conventions: x forward, y left, z up; at the zero pose every
-joint frame has the torso's orientation. Lengths [m], angles [rad], angular
+origins, axes, limits and speeds, link masses), transcribed below.
+Conventions: x forward, y left, z up; at the zero pose every joint frame has
+the torso's orientation. Lengths [m], angles [rad], angular
 velocities [rad/s], masses [kg].
 """
 
