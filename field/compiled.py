@@ -10,7 +10,7 @@ first: until the compiled kernels are ready, :func:`field.biot_savart`,
 :func:`field.wire_distance` and the noise of :mod:`field.deformations` compute
 with NumPy references of the same formulas (the same results to rounding,
 a few times slower). A child process (``python -m field.precompile
---background``) compiles the kernels into numba's cache on another core, then
+--background PID``) compiles the kernels into numba's cache on another core, then
 this process loads them and switches over; :func:`compiled_kernels_ready` says
 which is in use.
 
@@ -72,7 +72,7 @@ def _compile_then_switch() -> None:
     # process's GIL; loading the cached kernels here then takes a fraction of a second.
     package_root = str(Path(__file__).resolve().parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")])))
-    child = subprocess.run([sys.executable, "-m", "field.precompile", "--background"], env=env,
+    child = subprocess.run([sys.executable, "-m", "field.precompile", "--background", str(os.getpid())], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if child.returncode != 0:
         print(f"field: compiling the kernels in a child process failed ({child.stderr.strip()[-500:]}); "
@@ -121,7 +121,7 @@ def compile_kernels(study: bool = True) -> None:
 
 
 def exit_with_parent(parent: int) -> None:
-    """A background compile is for its parent only: stop when the parent has gone (Ctrl-C on ``serve``)."""
+    """A background compile is for process ``parent`` only: stop once it has gone (Ctrl-C on ``serve``)."""
     while os.getppid() == parent:
         time.sleep(0.5)
     os._exit(0)

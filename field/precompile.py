@@ -1,8 +1,9 @@
-"""``python -m field.precompile [--background]``: compile every numba kernel into numba's on-disk cache.
+"""``python -m field.precompile [--background PID]``: compile every numba kernel into numba's on-disk cache.
 
 Without options: every kernel, the study's too (the Dockerfile runs this at
-build time). ``--background``: the kernels :func:`field.compile_in_background`
-waits for, at low priority, ending with the process that started it.
+build time). ``--background PID``: the kernels :func:`field.compile_in_background`
+waits for, at low priority, for process ``PID`` (its parent): it stops as soon
+as that process is gone.
 """
 
 from __future__ import annotations
@@ -16,15 +17,15 @@ from field.compiled import compile_kernels, exit_with_parent
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv not in ([], ["--background"]):
-        print("usage: python -m field.precompile [--background]", file=sys.stderr)
+    if not (argv == [] or (len(argv) == 2 and argv[0] == "--background" and argv[1].isdigit())):
+        print("usage: python -m field.precompile [--background PID]", file=sys.stderr)
         return 2
-    background = argv == ["--background"]
-    if background:
+    if argv:
         if hasattr(os, "nice"):
             os.nice(10)  # the process that asked for it is serving: let it have the CPU first
-        threading.Thread(target=exit_with_parent, args=(os.getppid(),), daemon=True).start()
-    compile_kernels(study=not background)
+        # The parent's pid comes from the parent: one that died before this line is noticed too.
+        threading.Thread(target=exit_with_parent, args=(int(argv[1]),), daemon=True).start()
+    compile_kernels(study=not argv)
     return 0
 
 
