@@ -78,6 +78,7 @@ class ArmSolver:
         self.posture = PostureTask(self.limits.clamp(np.asarray(rest, dtype=float)))
         # Seeds stay off the limits, where the active set would lock joints at once.
         self.seeds = self.limits.interior(0.1 + 0.8 * halton(SEED_COUNT, len(arm.joint_names)))
+        self.seeds.setflags(write=False)
         self._local = threading.local()
 
     def _data(self):
@@ -148,7 +149,7 @@ class ArmSolver:
         if pointing is not None:
             restarts.append((start, None))
         for seed, task in restarts:
-            q, error, spent = self._descend(position, task, seed, data)
+            q, error, spent = self._descend(position, task, seed.copy(), data)
             iterations += spent
             if error <= POSITION_TOLERANCE or (error < closest_error and not keep_start):
                 closest, closest_error = q, error
