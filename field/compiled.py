@@ -15,7 +15,8 @@ this process loads them and switches over; :func:`compiled_kernels_ready` says
 which is in use.
 
 The study kernels (:mod:`field.study`) have no NumPy twin (a study's numbers
-must not depend on when they were computed); they compile on first use.
+must not depend on when they were computed); they compile on first use, or
+are found in the cache: the child compiles them too, after the others.
 
 ``python -m field.precompile`` compiles every kernel (the Dockerfile runs it at build time).
 """
@@ -25,6 +26,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -67,16 +69,26 @@ def wait_for_compiled_kernels(timeout: float | None = None) -> bool:
     return _ready.wait(timeout)
 
 
+READY_LINE = "interactive kernels compiled"
+"""What ``python -m field.precompile --background`` prints once the kernels this process waits for are cached."""
+
+
 def _compile_then_switch() -> None:
     # The child fills numba's on-disk cache on another core without holding this
     # process's GIL; loading the cached kernels here then takes a fraction of a second.
+    # It goes on with the study's kernels afterwards, so that a later `knotfield study` starts warm.
     package_root = str(Path(__file__).resolve().parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")])))
-    child = subprocess.run([sys.executable, "-m", "field.precompile", "--background", str(os.getpid())], env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    if child.returncode != 0:
-        print(f"field: compiling the kernels in a child process failed ({child.stderr.strip()[-500:]}); "
-              "compiling them here", file=sys.stderr)
+    with tempfile.TemporaryFile("w+") as errors:
+        child = subprocess.Popen([sys.executable, "-m", "field.precompile", "--background", str(os.getpid())],
+                                 env=env, stdout=subprocess.PIPE, stderr=errors, text=True)
+        with child.stdout:
+            compiled = child.stdout.readline().strip() == READY_LINE
+        if not compiled:
+            child.wait()
+            errors.seek(0)
+            print(f"field: compiling the kernels in a child process failed ({errors.read().strip()[-500:]}); "
+                  "compiling them here", file=sys.stderr)
     _local.loading = True
     try:
         compile_kernels(study=False)  # loads from the cache the child wrote (or compiles, if it could not)
@@ -89,30 +101,32 @@ def _compile_then_switch() -> None:
     _ready.set()
 
 
-def compile_kernels(study: bool = True) -> None:
-    """Compile (or load from numba's cache) every kernel, with the argument types the public functions pass.
+def compile_kernels(interactive: bool = True, study: bool = True) -> None:
+    """Compile (or load from numba's cache) the kernels, with the argument types the public functions pass.
 
-    ``study``: the study kernels too (:mod:`field.study`).
+    ``interactive``: those with a NumPy reference (the app's and the knot tying's);
+    ``study``: the study's (:mod:`field.study`).
     """
-    import numpy as np
+    if interactive:
+        import numpy as np
 
-    from . import noise
-    from .field import biot_savart
-    from .field_lines import field_lines
-    from .insertion import InsertionController, insert
-    from .kernels import solid_angle, wire_distance
-    from .loop import Loop
-    from .params import InsertionParams
+        from . import noise
+        from .field import biot_savart
+        from .field_lines import field_lines
+        from .insertion import InsertionController, insert
+        from .kernels import solid_angle, wire_distance
+        from .loop import Loop
+        from .params import InsertionParams
 
-    loop = Loop.circle(0.1, n=16)
-    biot_savart(np.zeros(3), loop)
-    biot_savart(np.zeros((300, 3)), loop)  # the parallel kernel
-    field_lines(loop, 2, 10)
-    insert(loop, (0.0, 0.0, -0.2), InsertionParams(), max_steps=5)
-    InsertionController().step((0.0, 0.0, -0.2), loop)
-    solid_angle(np.zeros((1, 3)), loop.vertices)
-    wire_distance(np.zeros((1, 3)), loop.vertices)
-    noise.standard_normal(0, 0, 0, (2, 3))
+        loop = Loop.circle(0.1, n=16)
+        biot_savart(np.zeros(3), loop)
+        biot_savart(np.zeros((300, 3)), loop)  # the parallel kernel
+        field_lines(loop, 2, 10)
+        insert(loop, (0.0, 0.0, -0.2), InsertionParams(), max_steps=5)
+        InsertionController().step((0.0, 0.0, -0.2), loop)
+        solid_angle(np.zeros((1, 3)), loop.vertices)
+        wire_distance(np.zeros((1, 3)), loop.vertices)
+        noise.standard_normal(0, 0, 0, (2, 3))
     if study:
         from .study.deformation import Chunk, run_chunk, trajectory_paths
 
