@@ -89,10 +89,13 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
     if port != 0 and (error := bind_error(host, port)) is not None:
         raise OSError(error)
 
+    import field
     import robots
 
     from .access import start_server
     from .viewer import App
+
+    field.compile_in_background()  # a fresh install serves at once, from NumPy, while numba compiles
 
     robot = robots.load_nao(urdf, package_dirs=package_dirs)
     server, policy = start_server(host, port, origins, token, label="knotfield", verbose=False)
@@ -109,7 +112,7 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
                                           speed_fraction=speed_fraction, max_jump=max_jump,
                                           heartbeat_timeout=heartbeat_timeout)
         app.timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot)
-        if not app.worker.wait(timeout=60.0):  # the first recompute also warms the compiled kernels
+        if not app.worker.wait(timeout=60.0):  # the scene is drawn before "ready" is printed
             raise RuntimeError("the first recompute did not finish within 60 s")
     except BaseException:
         server.stop()
