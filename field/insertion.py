@@ -267,18 +267,19 @@ class InsertionController:
         stopping: StoppingRule = "robust",
         hysteresis: float = 0.05,
         wire_tolerance: float | None = None,
-        max_steps: int = 400,
+        max_steps: int | None = 400,
         core_radius: float = DEFAULT_CORE_RADIUS,
     ) -> None:
+        """``max_steps`` None: no step limit (the caller times out); buffers grow as the path does."""
         if not isinstance(params, InsertionParams):
             raise ValueError(f"params must be InsertionParams, got {type(params).__name__}")
         self.params = params
         self._rule = _RULES[_check_rule(stopping)]
         self._hysteresis = _check_hysteresis(hysteresis)
         self._wire_tolerance = _wire_tolerance(wire_tolerance, params)
-        self._max_steps = _check_max_steps(max_steps)
+        self._max_steps = _UNLIMITED if max_steps is None else _check_max_steps(max_steps)
         self._core_radius = core_radius
-        self._path, self._bmag, self._omega, self._state = _new_buffers(np.zeros(3), self._max_steps)
+        self._path, self._bmag, self._omega, self._state = _new_buffers(np.zeros(3), min(self._max_steps, 64))
         self._k = 0
         self._code = 0
         self._scratch = np.empty((5, 3))
@@ -304,6 +305,11 @@ class InsertionController:
         if not isinstance(loop, Loop):
             raise ValueError(f"loop must be a Loop, got {type(loop).__name__}")
         k = self._k
+        if k + 2 > len(self._path):  # grow (doubling): memory follows the path, not max_steps
+            grow = min(len(self._path), self._max_steps + 2 - len(self._path))
+            self._path = np.vstack([self._path, np.empty((grow, 3))])
+            self._bmag = np.concatenate([self._bmag, np.zeros(grow)])
+            self._omega = np.concatenate([self._omega, np.zeros(grow)])
         self._path[k] = _check_point(position, "position")
         vx, vy, vz, core = _soa(loop.vertices, self._core_radius)
         if self._scratch.shape[1] != len(vx):
@@ -318,6 +324,9 @@ class InsertionController:
     def result(self) -> Insertion:
         """The path judged so far (measured positions) and, once stopped, why."""
         return _result(self._path, self._bmag, self._state, max(self._k - 1, 0), self._code)
+
+
+_UNLIMITED = 2**62  # "no step limit" for the compiled stepper (an int64 it never reaches)
 
 
 def _provided(provider: LoopProvider, step: int) -> Loop:

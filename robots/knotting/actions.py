@@ -1,34 +1,31 @@
 """The basic knotting actions as py_trees behaviours (paper Sec. "Basic Knotting Actions").
 
-Each action writes hand/base references into the :class:`~robots.knotting.scene.Scene`
-every tick and returns RUNNING, SUCCESS or FAILURE from its switching condition:
+Each action writes hand/base references into the :class:`~.scene.KnotScene`
+every tick and returns RUNNING, SUCCESS or FAILURE from its switching
+condition; it reports how it ended as a typed :class:`~.events.StepRecord`
+and cleans up in py_trees' ``terminate()`` (also when a parent interrupts it):
 
 | action | reference | switching condition |
 |---|---|---|
-| ApproachLoop (step 1) | base keeps its initial pose relative to the ring | never ends (RUNNING) |
-| Grasp | the rope point (vertex) as it is now | hand within ``tolerance`` of it: connect on, SUCCESS |
-| Release | the hand's previous reference | connect off (gripper opened): SUCCESS |
-| Twist | both hands on a half circle about the vertical axis between them | trajectory done (or the arms reach no further) |
-| TurnBase | base rotates about the point between the hands (angular speed <= ``turn_speed``), hands fixed in the torso frame | trajectory done |
-| Insertion | ``field.next_reference`` from the target loop as it is now | passed through the loop and |B| fell below (1-h) of its peak |
+| ApproachLoop (step 1) | base keeps its pose relative to the ring | never ends (RUNNING) |
+| Grasp | the rope vertex as it is now (through ``via`` points) | grip point within the grasp tolerance: connect on (then ``lift`` points) |
+| Release | the hand's previous reference | connect off (gripper opened), then ``away`` |
+| Twist | both hands on a half circle about the vertical axis between them | trajectory done |
+| TurnBase | base rotates about the point between the hands, hands fixed in the torso frame | trajectory done |
+| HoldCrossing | the fixture pinches the rope's crossing (and twists) | clamped |
+| Insertion | ``field.InsertionController`` on the target loop as it is now | passed through and |B| fell (1-h) below its peak |
+| Retrace | back along the path of an insertion that missed | back at its start |
+| Tighten | both hands draw their ends apart | the cord's tension at both hands reaches ``tension`` [N] |
 
-Insertion fails when the hand no longer holds the rope (dropped) or after a timeout.
-Before the field phase an insertion with an ``entry`` side first goes to a
-start point on that side (round the loop's rim if the hand is on the other
-side, so it never passes through the loop on the way) and, with ``reach``,
-moves the base (rate limited) so the loop sits where the arm reaches.
-Grasp can likewise move the base for reach (again, when the rope end moves
-away and the hand has got no closer for ``restall`` seconds, e.g. a disturbed
-ring shaking it), go round the rope when the straight way would sweep through
-it (``detour``), and draw both held ends out of the knot along their own
-directions after closing (``pull``).
+Insertion fails when the hand no longer holds its end (dropped), when the
+path crosses the loop's plane outside the loop (missed) or after a timeout.
+Progress toward a goal is judged by one helper, :class:`Stall`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import py_trees
@@ -37,82 +34,108 @@ from py_trees.common import Status
 import field
 from field import InsertionParams, Loop
 
-from .scene import Scene, polyline_distance
+from .events import ActiveStep, Condition, EventLog, Fallback, FallbackEvent, StepRecord, Target
+from .scene import KnotScene, polyline_distance
 
 OTHER = {"left": "right", "right": "left"}
 
 
-@dataclass
-class StepRecord:
-    """One entry of the step log.
+class Stall:
+    """No progress toward a goal: the gap [m] has not shrunk by ``min_progress`` for ``patience`` seconds.
 
-    Attributes:
-        step: Paper step number (e.g. "3", "6.1").
-        action: Action name.
-        arm: Arm(s) used ("left", "right", "both", "base").
-        start: Start time [s] (simulation).
-        end: End time [s].
-        condition: Which switching condition ended it.
-        status: "SUCCESS" or "FAILURE".
+    One rule for every action that must notice it got as close as it will
+    (the arm's reach, the rope pulling back, a moving ring).
     """
 
-    step: str
-    action: str
-    arm: str
-    start: float
-    end: float
-    condition: str
-    status: str
+    def __init__(self, patience: float, min_progress: float = 5e-4) -> None:
+        self.patience, self.min_progress = patience, min_progress
+        self.reset()
+
+    def reset(self) -> None:
+        self.best = float("inf")
+        self.waited = 0.0
+
+    def update(self, gap: float, dt: float) -> bool:
+        """Feed this tick's gap [m]; True once stalled (then it starts over)."""
+        if gap < self.best - self.min_progress:
+            self.best, self.waited = gap, 0.0
+            return False
+        self.waited += dt
+        if self.waited > self.patience:
+            self.reset()
+            return True
+        return False
 
 
 class Action(py_trees.behaviour.Behaviour):
-    """Base class: bookkeeping of start/end and the step log."""
+    """Base class: start/end bookkeeping, the typed step log, the active step, cleanup in ``terminate``."""
 
     action = "action"
 
-    def __init__(self, name: str, scene: Scene, step: str, arm: str, log: list[StepRecord],
-                 timeout: float = 20.0) -> None:
+    def __init__(self, name: str, scene: KnotScene, step: str, arm: str, log: EventLog,
+                 timeout: float = 20.0, choose: Callable[[KnotScene], str] | None = None) -> None:
         super().__init__(name)
         self.scene, self.step, self.arm, self.log, self.timeout = scene, step, arm, log, timeout
+        self.choose = choose  # picks the arm when the step starts (e.g. whichever hand holds R0 then)
         self.started = 0.0
-        self.condition = ""
+        self._active: ActiveStep | None = None
 
+    # py_trees hooks
     def initialise(self) -> None:
         self.started = self.scene.time
-        self.condition = ""
+        if self.choose is not None:
+            self.arm = self.choose(self.scene)
         self.start()
-
-    def start(self) -> None:  # pragma: no cover - overridden
-        pass
+        self._active = ActiveStep(self.step, self.action, self.arm, self.started, self.target_kind())
+        self.scene.active = self._active
 
     def update(self) -> Status:
         if self.scene.time - self.started > self.timeout:
-            self.condition = "timeout"
-            return self._done(Status.FAILURE)
-        status = self.run()
-        return self._done(status) if status != Status.RUNNING else status
+            return self.finish(Status.FAILURE, Condition.TIMEOUT)
+        return self.run()
+
+    def terminate(self, new_status: Status) -> None:
+        self.cleanup()
+        if self._active is not None and self.scene.active is self._active:
+            self.scene.active = None
+        self._active = None
+
+    # for subclasses
+    def start(self) -> None:
+        pass
 
     def run(self) -> Status:  # pragma: no cover - overridden
         return Status.SUCCESS
 
-    def _done(self, status: Status) -> Status:
-        self.log.append(StepRecord(self.step, self.action, self.arm, round(self.started, 4),
-                                   round(self.scene.time, 4), self.condition, status.name))
+    def cleanup(self) -> None:
+        pass
+
+    def target_kind(self) -> Target | None:
+        return None
+
+    def end_of_rope(self) -> str | None:
+        return None
+
+    def finish(self, status: Status, condition: Condition, detail: str = "") -> Status:
+        """Log how the step ended and return ``status``."""
+        self.log.steps.append(StepRecord(self.step, self.action, self.arm, round(self.started, 4),
+                                         round(self.scene.time, 4), condition, status.name, self.target_kind(),
+                                         self.end_of_rope(), detail))
         return status
 
-    def arm_of(self, end: str) -> str:
-        return self.scene.holder(end) or self.arm
+    @property
+    def dt(self) -> float:
+        return self.scene.spec.control_dt
 
 
-def reposition_base(scene: Scene, side: str, point: np.ndarray, reach: tuple[float, float],
+def reposition_base(scene: KnotScene, side: str, point: np.ndarray, reach: tuple[float, float],
                     approach: ApproachLoop | None = None, ride: bool = False) -> np.ndarray | None:
     """Send the base (rate limited) where ``point`` sits at torso (``reach[0]``, +-``reach[1]``) for ``side``.
 
     The yaw is kept. With ``ride``, returns the other hand's torso-frame
     position when it holds the rope (the caller keeps it there, so it rides
-    along with the base), else None: the other hand keeps its world reference
-    (the arm's IK places it as near as it reaches). Step 1 (``approach``)
-    keeps the new pose relative to the ring.
+    along with the base), else None. Step 1 (``approach``) keeps the new pose
+    relative to the ring.
     """
     robot = scene.robot
     pose = robot.base_pose
@@ -133,50 +156,77 @@ class ApproachLoop(Action):
 
     action = "approach loop"
 
-    def __init__(self, name, scene, step, arm, log, **kw) -> None:
+    def __init__(self, name, scene, step, arm, log) -> None:
         super().__init__(name, scene, step, arm, log, timeout=float("inf"))
+        self.offset = np.zeros(2)
 
-    def start(self) -> None:
-        ring = self.scene.ring().centroid
-        self.offset = self.scene.base_ref[:2] - ring[:2]
+
+    def initialise(self) -> None:  # runs throughout: not the "active" step
+        self.started = self.scene.time
+        self.offset = self.scene.base_ref[:2] - self.scene.ring().centroid[:2]
+
+    def terminate(self, new_status: Status) -> None:
+        pass
 
     def run(self) -> Status:
-        ring = self.scene.ring().centroid
-        self.scene.base_ref[:2] = ring[:2] + self.offset
+        self.scene.base_ref[:2] = self.scene.ring().centroid[:2] + self.offset
         return Status.RUNNING
 
     def shift(self, offset_xy) -> None:
-        """The base's new pose relative to the ring (TurnBase moves it)."""
+        """The base's new pose relative to the ring (TurnBase and reach moves change it)."""
         self.offset = np.asarray(offset_xy, float)
 
 
+Waypoint = Callable[[KnotScene, str], np.ndarray]  # (scene, side) -> a point [m]
+
+
+def fixed_point(point) -> Waypoint:
+    p = np.asarray(point, float)
+    return lambda scene, side: p
+
+
 class Grasp(Action):
-    """Move ``side`` (or the free hand) to rope end/vertex ``target`` and close on it."""
+    """Move ``side``'s hand to a rope vertex and close on it; then carry it along ``lift`` waypoints.
+
+    ``target`` is the rope end ("R0" / "Rf"); ``inset`` vertices in from that
+    end (a re-grasp nearer the knot). ``via`` waypoints are visited first
+    (e.g. above the ring's centre, so the hand goes down through the ring, never
+    through its tube). With ``reach`` the base moves (rate limited) when the
+    vertex is out of the arm's reach, and again whenever the hand stops getting
+    closer for ``restall`` [s] (a moving ring shaking the end). With ``detour``
+    the hand goes round the rope when the straight way would sweep through it.
+    """
 
     action = "grasp"
 
-    def __init__(self, name, scene, step, arm, log, target: str = "Rf", tolerance: float = 0.004,
-                 lift: tuple[float, float, float] | None = None, reach: tuple[float, float] | None = None,
+    def __init__(self, name, scene, step, arm, log, target: str = "Rf", inset: int = 0,
+                 via: Sequence[Waypoint] = (), lift: Sequence[Waypoint] = (), reach: tuple[float, float] | None = None,
                  base: ApproachLoop | None = None, detour: bool = False, clearance: float = 0.015,
-                 clearance_out: float = 0.04, pull: float = 0.0, soft: bool = False, restall: float = 0.5,
-                 **kw) -> None:
+                 clearance_out: float = 0.04, restall: float = 0.5, ride: bool = True, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.target, self.tolerance, self.lift = target, tolerance, lift
+        self.target, self.inset = target, inset
+        self.via_points, self.lift_points = tuple(via), tuple(lift)
         self.reach, self.base = reach, base
         self.detour, self.clearance, self.clearance_out = detour, clearance, clearance_out
-        self.pull, self.soft = pull, soft
         self.restall = restall
+        self.ride = ride  # when the base moves, the other hand keeps its place in the torso frame (else the world)
+
+    def end_of_rope(self) -> str | None:
+        return self.target
+
+    def vertex(self) -> int:
+        index = self.scene.end_index(self.target)
+        return index + self.inset if index == 0 else index - self.inset
 
     def start(self) -> None:
         self.closed = False
-        self.lift_target = None
+        self.route: list[np.ndarray] = []
+        self.carry: list[np.ndarray] = []
         self.other_local = None
         self.moved = False
-        self.via = None
-        self.last_x = None
-        self.stall, self.best = 0, float("inf")
-        if self.soft:
-            self.scene.world.hand_contact(self.arm, False)
+        self.planned = False
+        self.reach_stall = Stall(self.restall, 1e-3)
+        self.leg_stall = Stall(0.3, 5e-4)
 
     def plan_via(self, side: str, point: np.ndarray) -> list[np.ndarray]:
         """Waypoints round the rope when the straight way to ``point`` sweeps through it.
@@ -188,91 +238,76 @@ class Grasp(Action):
         centroid) by ``clearance_out``, then over to beside the target, then in.
         """
         rope = self.scene.world.rope()
-        index = self.scene.end_index(self.target)
-        far = rope[:-6] if index == len(rope) - 1 else rope[6:]
+        index = self.vertex()
+        far = np.vstack([rope[:max(index - 6, 0)], rope[index + 7:]]) if 0 < index < len(rope) - 1 else (
+            rope[:-6] if index == len(rope) - 1 else rope[6:])
         x = self.scene.hand(side)
-        if polyline_distance(np.stack([x, point]), far) > self.clearance:
+        if len(far) < 2 or polyline_distance(np.stack([x, point]), far) > self.clearance:
             return []
-        out = np.r_[x[:2] - rope.mean(axis=0)[:2], 0.0]
+        centre = rope.mean(axis=0)[:2]
+        out = np.r_[x[:2] - centre, 0.0]
         norm = float(np.linalg.norm(out))
         out = out / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
-        tip = np.r_[point[:2] - rope.mean(axis=0)[:2], 0.0]
+        tip = np.r_[point[:2] - centre, 0.0]
         tn = float(np.linalg.norm(tip))
         tip = tip / tn if tn > 1e-9 else out
         return [x + self.clearance_out * out, point + self.clearance_out * tip]
 
     def run(self) -> Status:
         side = self.arm
-        index = self.scene.end_index(self.target)
+        index = self.vertex()
+        scene = self.scene
         if not self.closed:
-            point = self.scene.world.rope()[index]
+            point = scene.world.rope()[index]
             if self.reach is not None and not self.moved:  # out of the arm's reach: move the base
                 self.moved = True
-                robot = self.scene.robot
-                placed = robot.hand_position(side, robot.solve_ik(side, point, self.scene.q).q)
-                if np.linalg.norm(placed - point) > 0.5 * self.tolerance:
-                    self.other_local = reposition_base(self.scene, side, point, self.reach, self.base)
+                robot = scene.robot
+                placed = robot.hand_position(side, robot.solve_ik(side, point, scene.q).q)
+                if np.linalg.norm(placed - point) > 0.5 * scene.world.spec.grasp_tolerance:
+                    self.other_local = reposition_base(scene, side, point, self.reach, self.base, ride=self.ride)
             if self.other_local is not None:
-                self.scene.refs[OTHER[side]] = self.scene.robot.to_world(self.other_local[None])[0]
-            if self.detour and self.via is None:
-                self.via = self.plan_via(side, point)
-            if self.via:
-                self.scene.refs[side] = self.via[0]
-                x = self.scene.hand(side)
-                stalled = self.last_x is not None and np.linalg.norm(x - self.last_x) < 2e-4  # as near as it reaches
-                self.last_x = x
-                if np.linalg.norm(x - self.via[0]) < 0.004 or stalled:
-                    self.via.pop(0)
-                    self.last_x = None
+                scene.refs[OTHER[side]] = scene.robot.to_world(self.other_local[None])[0]
+            if not self.planned:
+                self.planned = True
+                self.route = [w(scene, side) for w in self.via_points]
+                if self.detour:
+                    self.route += self.plan_via(side, point)
+            x = scene.hand(side)
+            if self.route:  # on the way: each waypoint reached, or as near as the arm gets
+                scene.refs[side] = self.route[0]
+                gap = float(np.linalg.norm(x - self.route[0]))
+                if gap < 0.004 or self.leg_stall.update(gap, self.dt):
+                    self.route.pop(0)
+                    self.leg_stall.reset()
                 return Status.RUNNING
-            self.scene.refs[side] = point
-            x = self.scene.hand(side)
-            if self.reach is not None:  # the end moved out of reach (e.g. the disturbed ring shook it): again
-                gap = float(np.linalg.norm(x - point))
-                if gap < self.best - 1e-3:
-                    self.best, self.stall = gap, 0
-                else:
-                    self.stall += 1
-                if self.stall * self.scene.spec.control_dt > self.restall:  # no progress for restall [s]
-                    self.stall, self.best = 0, float("inf")
-                    base = self.scene.robot.base_pose
-                    if np.linalg.norm(self.scene.base_ref[:2] - np.array([base.x, base.y])) < 1e-3:
-                        reposition_base(self.scene, side, point, self.reach, self.base)
-            if np.linalg.norm(x - point) < self.tolerance:
-                self.scene.world.grasp(side, index)
+            scene.refs[side] = point
+            gap = float(np.linalg.norm(x - point))
+            if self.reach is not None and self.reach_stall.update(gap, self.dt):
+                base = scene.robot.base_pose
+                if np.linalg.norm(scene.base_ref[:2] - np.array([base.x, base.y])) < 1e-3:
+                    reposition_base(scene, side, point, self.reach, self.base)
+            if gap <= 0.8 * scene.world.spec.grasp_tolerance:
+                scene.world.grasp(side, index)
                 self.closed = True
-                if self.soft:
-                    self.scene.world.hand_contact(side, True)
-                if self.lift is None and not self.pull:
-                    self.condition = "target reached, gripper closed"
-                    return Status.SUCCESS
-                if self.lift is not None:
-                    self.lift_target = {side: np.asarray(self.lift, float)}
-                else:  # both hands draw their ends out of the knot, each along its end's own direction
-                    rope = self.scene.world.rope()
-                    self.lift_target = {}
-                    for h in (side, OTHER[side]):
-                        v = self.scene.world.held[h]
-                        if v is not None:
-                            inner = rope[v + 2] if v < len(rope) // 2 else rope[v - 2]
-                            away = rope[v] - inner
-                            self.lift_target[h] = self.scene.hand(h) + self.pull * away / max(np.linalg.norm(away), 1e-9)
-                self.last_x = None
+                if not self.lift_points:
+                    return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED)
+                self.carry = [w(scene, side) for w in self.lift_points]
+                self.leg_stall.reset()
             return Status.RUNNING
-        hands = {h: self.scene.hand(h) for h in self.lift_target}
-        for h, goal in self.lift_target.items():
-            self.scene.refs[h] = goal
-        stalled = self.last_x is not None and all(np.linalg.norm(hands[h] - self.last_x[h]) < 2e-4 for h in hands)
-        self.last_x = hands
-        if all(np.linalg.norm(hands[h] - g) < 0.003 for h, g in self.lift_target.items()) or stalled:
-            self.condition = ("target reached, gripper closed, carried to hold pose" if self.lift is not None
-                              else "target reached, gripper closed, ends drawn out")
-            return Status.SUCCESS
+        if scene.world.held[side] != index:
+            return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
+        scene.refs[side] = self.carry[0]
+        gap = float(np.linalg.norm(scene.hand(side) - self.carry[0]))
+        if gap < 0.003 or self.leg_stall.update(gap, self.dt):
+            self.carry.pop(0)
+            self.leg_stall.reset()
+            if not self.carry:
+                return self.finish(Status.SUCCESS, Condition.CARRIED)
         return Status.RUNNING
 
 
 class Release(Action):
-    """Open ``side``'s hand, holding its previous reference; optionally back off afterwards."""
+    """Open ``side``'s hand, holding its previous reference; optionally back off by ``away`` [m] afterwards."""
 
     action = "release"
 
@@ -282,7 +317,7 @@ class Release(Action):
 
     def start(self) -> None:
         self.opened = False
-        self.best, self.still = float("inf"), 0
+        self.stall = Stall(0.3, 5e-4)
 
     def run(self) -> Status:
         side = self.arm
@@ -291,19 +326,14 @@ class Release(Action):
             self.scene.world.release(side)
             self.opened = True
             if self.away is None:
-                self.condition = "gripper opened"
-                return Status.SUCCESS
-            self.goal = self.scene.hand(side) + np.asarray(self.away, float)
+                return self.finish(Status.SUCCESS, Condition.OPENED)
+            self.goal = self.scene.hand(side) + self.scene.robot.to_world(np.asarray(self.away, float)[None])[0] \
+                - self.scene.robot.to_world(np.zeros((1, 3)))[0]
         self.scene.refs[side] = self.goal
         gap = float(np.linalg.norm(self.scene.hand(side) - self.goal))
-        if gap < self.best - 5e-4:
-            self.best, self.still = gap, 0
-        else:
-            self.still += 1
-        # backed off: there, or as far as the arm gets (no closer for 0.3 s)
-        if gap < 0.003 or self.still * self.scene.spec.control_dt > 0.3:
-            self.condition = "gripper opened, backed off"
-            return Status.SUCCESS
+        # backed off: there, or as far as the arm gets
+        if gap < 0.003 or self.stall.update(gap, self.dt):
+            return self.finish(Status.SUCCESS, Condition.BACKED_OFF)
         return Status.RUNNING
 
 
@@ -322,7 +352,7 @@ class Twist(Action):
         self.radius = max(0.5 * float(np.linalg.norm((left - right)[:2])), 0.01)
         self.phase = {s: math.atan2(*(self.scene.hand(s) - self.center)[[1, 0]]) for s in ("left", "right")}
         self.duration = math.pi * self.radius / (0.8 * self.scene.spec.hand_speed)
-        self.last = None
+        self.stall = Stall(0.3, 2e-4)
 
     def run(self) -> Status:
         u = min(1.0, (self.scene.time - self.started) / self.duration)
@@ -330,30 +360,32 @@ class Twist(Action):
         for s, phase in self.phase.items():
             a = phase + angle
             self.scene.refs[s] = self.center + self.radius * np.array([math.cos(a), math.sin(a), 0.0])
-        hands = {s: self.scene.hand(s) for s in self.phase}
-        still = self.last is not None and all(np.linalg.norm(hands[s] - self.last[s]) < 2e-4 for s in hands)
-        self.last = hands
+        gap = max(float(np.linalg.norm(self.scene.hand(s) - self.scene.refs[s])) for s in self.phase)
+        stalled = self.stall.update(gap, self.dt)
         # done at the end of the trajectory, when the hands are there or as close as the arms reach
-        if u >= 1.0 and (still or all(np.linalg.norm(hands[s] - self.scene.refs[s]) < 0.003 for s in hands)):
-            self.condition = "trajectory completed"
-            return Status.SUCCESS
+        if u >= 1.0 and (gap < 0.003 or stalled):
+            return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE)
         return Status.RUNNING
 
 
 class TurnBase(Action):
-    """Step 6.1: the base turns pi about the vertical through the point between the hands.
+    """Step 6.1: the base turns about the vertical through the point between the hands (by pi unless ``angle``).
 
     The hands keep their places in the torso frame, so the robot's turn carries
-    them round each other and twists the rope. Disabled (FAILURE at once) when
-    ``enabled`` is false, so the selector falls back to Twist.
+    them round each other and twists the rope. The angular speed follows a
+    cosine profile peaking at 90 % of the scene's bound. Disabled (FAILURE at
+    once) when ``enabled`` is false, so the selector falls back to Twist.
+    ``angle`` may be a function of the scene, evaluated when the turn starts
+    (:class:`FaceLoop`).
     """
 
     action = "turn base"
 
     def __init__(self, name, scene, step, arm, log, approach: ApproachLoop | None = None,
-                 enabled: Callable[[], bool] = lambda: True, sign: float = 1.0, **kw) -> None:
+                 enabled: Callable[[], bool] = lambda: True, sign: float = 1.0,
+                 angle: Callable[[KnotScene], float] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.approach, self.enabled, self.sign = approach, enabled, sign
+        self.approach, self.enabled, self.sign, self.angle_of = approach, enabled, sign, angle
 
     def start(self) -> None:
         self.ok = self.enabled()
@@ -364,36 +396,61 @@ class TurnBase(Action):
         pose = self.scene.robot.base_pose
         self.pose0 = np.array([pose.x, pose.y, pose.yaw])
         self.local = {s: self.scene.robot.to_torso(self.scene.hand(s)[None])[0] for s in ("left", "right")}
-        # cosine profile: peak angular speed (pi/2) pi / T kept at 90 % of the scene's bound
-        self.duration = math.pi * math.pi / (2 * 0.9 * self.scene.spec.turn_speed)
+        self.total = self.sign * math.pi if self.angle_of is None else float(self.angle_of(self.scene))
+        # cosine profile: peak angular speed (pi/2) |angle| / T kept at 90 % of the scene's bound
+        self.duration = max(math.pi * abs(self.total) / (2 * 0.9 * self.scene.spec.turn_speed), self.dt)
 
     def run(self) -> Status:
         from robots import BasePose
 
         if not self.ok:
-            self.condition = "turning disabled"
-            return Status.FAILURE
+            return self.finish(Status.FAILURE, Condition.TURNING_DISABLED)
         u = min(1.0, (self.scene.time - self.started) / self.duration)
-        angle = self.sign * math.pi * (0.5 - 0.5 * math.cos(math.pi * u))
+        angle = self.total * (0.5 - 0.5 * math.cos(math.pi * u))
         c, s = math.cos(angle), math.sin(angle)
         rel = self.pose0[:2] - self.pivot[:2]
         xy = self.pivot[:2] + np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
-        # the base reference; Scene.advance moves the base toward it at bounded linear/angular speed
+        # the base reference; KnotScene.advance moves the base toward it at bounded linear/angular speed
         self.scene.base_ref = np.array([float(xy[0]), float(xy[1]), float(self.pose0[2] + angle)])
-        planned = self.scene.robot.base_pose
-        self.scene.robot.base_pose = BasePose(*map(float, self.scene.base_ref))
+        robot = self.scene.robot
+        planned = robot.base_pose
+        robot.base_pose = BasePose(*map(float, self.scene.base_ref))
         for side, local in self.local.items():  # hands fixed in the torso frame of the planned pose
-            self.scene.refs[side] = self.scene.robot.to_world(local[None])[0]
-        self.scene.robot.base_pose = planned
+            self.scene.refs[side] = robot.to_world(local[None])[0]
+        robot.base_pose = planned
         if u >= 1.0:
-            pose = self.scene.robot.base_pose
+            pose = robot.base_pose
             if abs(((pose.yaw - self.scene.base_ref[2]) + math.pi) % (2 * math.pi) - math.pi) > 1e-3:
                 return Status.RUNNING  # the base has not caught up yet
             if self.approach is not None:
                 self.approach.shift(xy - self.scene.ring().centroid[:2])
-            self.condition = "trajectory completed"
-            return Status.SUCCESS
+            return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE, f"{math.degrees(self.total):.0f} deg")
         return Status.RUNNING
+
+
+class FaceLoop(TurnBase):
+    """Before step 7: walk round the table (a turn about the hands' midpoint) until the rope's own loop is
+    edge-on in front of the robot with its entry side toward the inserting hand, so the hand passes through
+    it sideways and the other hand can take the end on the far side (both within reach)."""
+
+    action = "face loop"
+
+    def __init__(self, name, scene, step, arm, log, entry: Callable[[KnotScene], np.ndarray | None],
+                 side: Callable[[KnotScene], str], **kw) -> None:
+        super().__init__(name, scene, step, arm, log, angle=self._angle, **kw)
+        self.entry_of, self.side_of = entry, side
+
+    def _angle(self, scene: KnotScene) -> float:
+        entry = self.entry_of(scene)
+        if entry is None:
+            return 0.0
+        n = np.asarray(entry, float)[:2]
+        n /= max(float(np.linalg.norm(n)), 1e-9)
+        # the inserting hand's side (robot frame y: +1 left, -1 right) must point along the entry normal
+        lateral = -1.0 if self.side_of(scene) == "right" else 1.0
+        # facing yaw psi: the hand's side (-sin psi, cos psi) * lateral = n
+        psi = math.atan2(-lateral * n[0], lateral * n[1])
+        return math.remainder(psi - scene.robot.base_pose.yaw, math.tau)
 
 
 def rope_crossing(points: np.ndarray, gap: float = 0.02, min_vertices: int = 6) -> tuple[int, int] | None:
@@ -407,17 +464,17 @@ def rope_crossing(points: np.ndarray, gap: float = 0.02, min_vertices: int = 6) 
     p = np.asarray(points, float)
     n = len(p)
     mid = n // 2
-    d = np.linalg.norm(p[:, None] - p[None], axis=2)
-    best = None
-    for i in range(0, mid):
-        for j in range(max(mid + 1, i + min_vertices), n):
-            if d[i, j] < gap and (best is None or j - i < best[1] - best[0]):
-                best = (i, j)
-    return best
+    i, j = np.meshgrid(np.arange(mid), np.arange(mid + 1, n), indexing="ij")
+    ok = (j - i >= min_vertices) & (np.linalg.norm(p[i] - p[j], axis=2) < gap)
+    if not np.any(ok):
+        return None
+    spans = np.where(ok, j - i, n + 1)
+    k = np.unravel_index(int(np.argmin(spans)), spans.shape)
+    return int(i[k]), int(j[k])
 
 
-def rope_loop(points: np.ndarray, radius: float = 0.0, gap: float = 0.02, min_vertices: int = 6,
-              pair: tuple[int, int] | None = None) -> Loop | None:
+def rope_loop(points: np.ndarray, pair: tuple[int, int] | None = None, gap: float = 0.02,
+              min_vertices: int = 6) -> Loop | None:
     """The rope's own loop as it is now: the closed sub-chain between its crossing's vertices.
 
     ``pair`` (the crossing found earlier, e.g. held by the fixture) fixes which
@@ -432,162 +489,440 @@ def rope_loop(points: np.ndarray, radius: float = 0.0, gap: float = 0.02, min_ve
         return None
 
 
+def plan_pass(scene: KnotScene, knot: str, closures: int = 60) -> np.ndarray | None:
+    """Which way R0 must pass through the rope's own loop to make ``knot``: the entry normal (unit), or None.
+
+    A topological look-ahead on the rope as it is: for each side of the loop
+    (held by the fixture, ``scene.loop_pair``) R0's leg down to the fixture's
+    top-most vertex on its side is replaced by a path from far away beyond the
+    loop, through the loop's centroid, to a point on that side and up to that
+    vertex; Rf is continued far upward. The side whose curve random closures
+    type as ``knot`` wins (None when neither or both do).
+    """
+    from .identify import identify_open
+
+    pair = scene.loop_pair
+    if pair is None:
+        return None
+    rope = scene.world.rope()
+    loop = rope_loop(rope, pair=pair)
+    if loop is None:
+        return None
+    plane = loop.plane()
+    c, n = plane.centroid, plane.normal
+    k0 = min(scene.world.clamped) if scene.world.clamped else pair[0]
+    up = np.array([0.0, 0.0, 1.0])
+    winners = []
+    for sign in (1.0, -1.0):
+        d = sign * n
+        curve = np.vstack([c - 0.6 * d, c - 0.05 * d, c + 0.05 * d, rope[k0:], rope[-1] + 0.6 * up])
+        if identify_open(curve, tries=closures, seed=1).name == knot:
+            winners.append(d)
+    return winners[0] if len(winners) == 1 else None
+
+
+class HoldCrossing(Action):
+    """Fixture (the helper's hand of the paper's NAO trefoil): pinch the rope loop's crossing.
+
+    The crossing is found from the rope's shape (:func:`rope_crossing`); the
+    fixture holds both strands there (``span`` vertices either side of each
+    crossing vertex, where they are now), so the rope's own loop stays open
+    while further turns twist the legs above it and R0 is passed through it.
+    The crossing's vertex pair is kept in ``scene.loop_pair``: the insertion's
+    target loop is the sub-chain between them, at its current positions every
+    tick. With ``twists`` it also pinches every place where the two legs above
+    the crossing touch (the twists, which a released end would otherwise
+    unwind). With ``keep`` and a hold already in place, it keeps what it holds.
+    """
+
+    action = "fixture"
+
+    def __init__(self, name, scene, step, arm, log, span: int = 1, twists: bool = False, gap: int = 3,
+                 keep: bool = False, **kw) -> None:
+        super().__init__(name, scene, step, arm, log, **kw)
+        self.span, self.twists, self.gap, self.keep = span, twists, gap, keep
+
+    def run(self) -> Status:
+        world = self.scene.world
+        if self.keep and world.clamped and self.scene.loop_pair is not None:
+            i, j = self.scene.loop_pair
+            held = set(world.clamped)
+            if not self.twists:
+                return self.finish(Status.SUCCESS, Condition.HOLD_KEPT, f"crossing {i}-{j}")
+        else:
+            pair = rope_crossing(world.rope())
+            if pair is None:
+                return self.finish(Status.FAILURE, Condition.NO_LOOP)
+            i, j = pair
+            n = world.vertices
+            held = {min(max(v + k, 0), n - 1) for v in pair for k in range(-self.span, self.span + 1)}
+            self.scene.loop_pair = pair
+        reason = "crossing"
+        if self.twists:  # also the legs' twists: where the two strands outside the loop touch
+            p = world.rope()
+            d = np.linalg.norm(p[:, None] - p[None], axis=2)
+            touch = 1.5 * 2 * world.rope_spec.radius
+            before = len(held)
+            for a in range(i - self.gap):
+                for b in range(j + 1 + self.gap, world.vertices):
+                    if d[a, b] < touch:
+                        held.update((a, b))
+            if len(held) > before:
+                reason = "crossing and twists"
+        world.clamp(sorted(held), reason)
+        return self.finish(Status.SUCCESS, Condition.CROSSING_HELD, f"crossing {i}-{j}, {len(held)} vertices")
+
+
 class Insertion(Action):
     """Steps 3 and 7: the hand holding ``end`` follows the target loop's field through it.
 
-    ``target`` is ``"ring"`` (the anchoring ring as it is now) or ``"rope"`` (the
-    rope's own loop, found from its shape every tick). The other hand, when
-    free (or ``receiver`` set), approaches from the opposite side with the
-    reversed current and stops ``standoff`` [m] before the loop's plane.
-    Switching: the hand passed through the loop's spanning surface (solid
-    angle jump) and |B| has since dropped ``hysteresis`` below its peak.
+    ``target`` is the anchoring ring or the rope's own loop (the sub-chain
+    closed by ``scene.loop_pair``, else found from the rope's shape every
+    tick). The other hand, when free and ``receiver``, approaches from the
+    opposite side with the reversed current and stops ``standoff`` [m] before
+    the loop's plane. Switching: the hand passed through the loop's spanning
+    surface (solid angle jump) and |B| has since dropped ``hysteresis`` below
+    its peak.
 
-    Going to the entry side round the rim (``plan_detour``), the hand keeps
-    ``rim`` [m] outside the loop's largest radius, on the hand's side
-    (``rim_side="hand"``) or on the side away from the robot (``"away"``,
-    where the arm reaches). With ``rigid_staging`` false the hand yields to
-    the rope's tension until the field phase starts (it moves on from a
-    waypoint it stalls at for 0.3 s); the field phase is always followed as
-    it is.
+    With an ``entry`` direction the hand first goes through ``via`` waypoints,
+    then to a start point ``approach`` [m] off the loop's centroid on that side
+    (round the rim, ``rim`` [m] outside the loop's largest radius, if it starts
+    on the far side: it never passes through the loop on the way); with
+    ``reach`` the base moves (rate limited) so the loop sits where the arm
+    reaches. With ``rigid_staging`` false the hand yields to the rope's tension
+    until the field phase starts.
+
+    A miss (the path crosses the loop's plane outside the loop) fails with
+    :attr:`Condition.MISSED_LOOP`; :attr:`failed_path` keeps the field phase's
+    path for :class:`Retrace`.
     """
 
     action = "insertion"
 
-    def __init__(self, name, scene, step, arm, log, end: str = "Rf", target: str = "ring",
+    def __init__(self, name, scene, step, arm, log, end: str = "Rf", target: Target = Target.RING,
                  params: InsertionParams | None = None, hysteresis: float = 0.3, standoff: float = 0.03,
-                 receiver: bool = True, reverse: bool = False, entry=None, approach: float = 0.06,
+                 receiver: bool = True, entry=None, via: Sequence[Waypoint] = (), approach: float = 0.06,
                  reach: tuple[float, float] | None = None, base: ApproachLoop | None = None, rim: float = 0.02,
-                 rim_side: str = "hand", rigid_staging: bool = True, **kw) -> None:
+                 rim_side: str = "hand", rigid_staging: bool = True, descend: float = 0.0,
+                 nudge: Callable[[Insertion], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side = reach, base, rim, rim_side
         self.rigid_staging = rigid_staging
-        self.end, self.target, self.hysteresis, self.standoff = end, target, hysteresis, standoff
-        self.receiver, self.reverse = receiver, reverse
+        self.end, self.target, self.hysteresis, self.standoff = end, Target(target), hysteresis, standoff
+        self.receiver = receiver
         self.params = params
-        self.entry = None if entry is None else np.asarray(entry, float) / np.linalg.norm(entry)
+        # "near" (the robot's side), "far", a world direction, or a function of the scene giving one
+        self.entry_side = entry if isinstance(entry, str) else None
+        self.entry_of = entry if callable(entry) else None
+        self.fixed_entry = None if entry is None or isinstance(entry, str) or callable(entry) else \
+            np.asarray(entry, float)
+        self.via_points = tuple(via)
+        self.descend = descend
         self.approach = approach
+        self.nudge = nudge
+        self.failed_path: np.ndarray | None = None
+        self.side = arm
+
+    def target_kind(self) -> Target | None:
+        return self.target
+
+    def end_of_rope(self) -> str | None:
+        return self.end
 
     def loop(self) -> Loop | None:
-        if self.target == "ring":
+        if self.target is Target.RING:
             return self.scene.ring()
-        return rope_loop(self.scene.world.rope(), pair=getattr(self.scene, "loop_pair", None))
+        return rope_loop(self.scene.world.rope(), pair=self.scene.loop_pair)
 
     def start(self) -> None:
         gamma = self.scene.spec.hand_speed * self.scene.spec.control_dt
         self.p = self.params or InsertionParams(1.0, 1.0, gamma)
         self.side = self.scene.holder(self.end) or self.arm
-        # the field package's stopping rule, tick by tick on the loop as it is now (no wire stop: the
-        # hand may brush the rope's own loop; time-outs are the tree's business)
+        self.arm = self.side
+        # the field package's stopping rule, tick by tick on the loop as it is now (no wire stop: the hand
+        # may brush the rope's own loop; time-outs are the tree's business); its buffers grow as it goes
         self.controller = field.InsertionController(self.p, hysteresis=self.hysteresis, wire_tolerance=0.0,
-                                                    max_steps=10**9)
+                                                    max_steps=None)
         self.last_loop = None
         self.orient = None
-        self.staged = self.entry is None
+        entry = self.fixed_entry if self.entry_of is None else self.entry_of(self.scene)
+        if entry is None and self.entry_of is not None:
+            self.entry_side = self.entry_side or "near"  # no plan: from the robot's side
+        self.entry = None if entry is None else np.asarray(entry, float) / np.linalg.norm(entry)
+        self.staged = self.entry is None and self.entry_side is None
+        self.route = None
         self.detour = None
         self.base_goal = None
         self.other_local = None
-        self.last_x, self.stall = None, 0
+        self.stall = Stall(0.3 if not self.rigid_staging else 1.0, 1e-4)
+        self.side_of_plane = None
+        self.path: list[np.ndarray] = []
         if self.rigid_staging or self.staged:
             self.scene.rigid.add(self.side)  # the field's path is followed as it is (no yielding to the rope)
 
-    def _done(self, status: Status) -> Status:
+    def cleanup(self) -> None:
         self.scene.rigid.discard(self.side)
-        return super()._done(status)
 
     def reposition(self, loop: Loop) -> None:
-        """Move the base (rate limited) so the loop's centroid sits at ``reach`` (torso x, |y|) of the hand.
-
-        The other hand keeps its place in the torso frame meanwhile (it rides
-        along with the base); step 1 keeps the new pose relative to the ring.
-        """
-        self.other_local = reposition_base(self.scene, self.side, loop.centroid, self.reach, self.base)
+        """Move the base (rate limited) so the field phase's start point sits at ``reach`` (torso x, |y|) of the
+        hand (the base keeps off the table, so it may stop short)."""
+        if self.entry is None:
+            self.entry = self._entry_from_robot(loop)
+        point = self.start_point(loop)
+        self.other_local = reposition_base(self.scene, self.side, point, self.reach, self.base, ride=True)
         self.base_goal = self.scene.base_ref.copy()
 
-    def plan_detour(self, loop: Loop, x: np.ndarray) -> list[tuple[float, float]]:
-        """Waypoints (side offset, normal offset) [m] round the loop's rim when the hand starts on its far side.
-
-        The hand must not pass through the loop while it goes to the entry
-        side: it first moves beside the loop (``rim`` beyond its largest
-        radius, on the side of the loop's plane nearer the hand), then across
-        the plane there, then in to the start point.
-        """
+    def _normal(self, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
         plane = loop.plane()
         n = plane.normal if float(plane.normal @ self.entry) >= 0 else -plane.normal
-        h = float((x - plane.centroid) @ n)
+        return plane.centroid, n
+
+    def plan_detour(self, loop: Loop, x: np.ndarray) -> list[tuple[float, float]]:
+        """Waypoints (side offset, normal offset) [m] round the loop's rim when the hand starts on its far side."""
+        centroid, n = self._normal(loop)
+        h = float((x - centroid) @ n)
         if h >= 0:
             return []
-        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
-        side = x - plane.centroid
+        radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
+        side = x - centroid
         if self.rim_side == "away":  # round the rim on the far side from the robot (where the arm reaches)
             pose = self.scene.robot.base_pose
-            side = plane.centroid - np.array([pose.x, pose.y, plane.centroid[2]])
+            side = centroid - np.array([pose.x, pose.y, centroid[2]])
         side -= (side @ n) * n
         norm = float(np.linalg.norm(side))
-        self.side_dir = side / norm if norm > 1e-9 else plane.axis1
+        self.side_dir = side / norm if norm > 1e-9 else loop.plane().axis1
         rim = radius + self.rim
         return [(rim, h), (rim, self.approach)]
 
     def waypoint(self, loop: Loop, offsets: tuple[float, float]) -> np.ndarray:
-        plane = loop.plane()
-        n = plane.normal if float(plane.normal @ self.entry) >= 0 else -plane.normal
-        return plane.centroid + offsets[0] * self.side_dir + offsets[1] * n
+        centroid, n = self._normal(loop)
+        return centroid + offsets[0] * self.side_dir + offsets[1] * n
 
     def start_point(self, loop: Loop) -> np.ndarray:
         """Where the field phase starts: ``approach`` [m] off the loop's centroid along its normal, entry side."""
-        plane = loop.plane()
-        n = plane.normal if float(plane.normal @ self.entry) >= 0 else -plane.normal
-        return plane.centroid + self.approach * n
+        centroid, n = self._normal(loop)
+        return centroid + self.approach * n
 
-    def run(self) -> Status:
-        side = self.side
-        if self.scene.holder(self.end) != side:
-            self.condition = "rope dropped"
-            return Status.FAILURE
-        loop = self.loop() or self.last_loop
-        if loop is None:
-            self.condition = "no target loop"
-            return Status.FAILURE
-        self.last_loop = loop
-        x = self.scene.hand(side)
-        if not self.staged and self.reach is not None and self.base_goal is None:
-            self.reposition(loop)
-        if not self.staged and self.other_local is not None:  # the other hand rides along with the base
-            self.scene.refs[OTHER[side]] = self.scene.robot.to_world(self.other_local[None])[0]
-        if not self.staged:  # move to the entry side of the loop as it is now, then follow the field
+    def _entry_from_robot(self, loop: Loop) -> np.ndarray:
+        """The horizontal direction from the loop toward the robot ("near") or away from it ("far")."""
+        pose = self.scene.robot.base_pose
+        d = np.array([pose.x, pose.y, 0.0]) - np.r_[loop.centroid[:2], 0.0]
+        d /= max(float(np.linalg.norm(d)), 1e-9)
+        return d if self.entry_side == "near" else -d
+
+    def _stage(self, loop: Loop, x: np.ndarray) -> None:
+        if self.entry is None:
+            self.entry = self._entry_from_robot(loop)
+        if self.route is None:
+            self.route = [w(self.scene, self.side) for w in self.via_points]
+            if self.descend > 0:  # then over to above the start point, on the entry side, and down to it
+                self.route.append(self.start_point(loop) + (0.0, 0.0, self.descend))
+        if self.route:
+            goal = self.route[0]
+        else:
             if self.detour is None:
                 self.detour = self.plan_detour(loop, x)
             goal = self.start_point(loop) if not self.detour else self.waypoint(loop, self.detour[0])
-            self.scene.refs[side] = goal
-            stalled = self.last_x is not None and np.linalg.norm(x - self.last_x) < 1e-4
-            self.last_x = x
-            self.stall = self.stall + 1 if stalled and not self.rigid_staging else 0
-            if np.linalg.norm(x - goal) < 0.006 or self.stall * self.scene.spec.control_dt > 0.3:
-                self.stall = 0
-                if self.detour:
-                    self.detour.pop(0)
-                else:
-                    self.staged = True
-                    self.scene.rigid.add(side)
+        self.scene.refs[self.side] = goal
+        gap = float(np.linalg.norm(x - goal))
+        # on from a waypoint the hand stopped getting closer to (the arm's reach, or the rope pulling back)
+        stalled = self.stall.update(gap, self.dt)
+        if gap < 0.006 or stalled:
+            self.stall.reset()
+            if self.route:
+                self.route.pop(0)
+            elif self.detour:
+                self.detour.pop(0)
+            else:
+                self.staged = True
+                self.scene.rigid.add(self.side)
+
+    def _missed(self, loop: Loop, x: np.ndarray) -> bool:
+        """The hand crossed the loop's plane outside the loop, and has not passed through it."""
+        plane = loop.plane()
+        h = float((x - plane.centroid) @ plane.normal)
+        side = h > 0
+        crossed = self.side_of_plane is not None and side != self.side_of_plane
+        self.side_of_plane = side
+        if not crossed or self.controller.passed_through:
+            return False
+        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
+        offset = x - plane.centroid - h * plane.normal
+        return float(np.linalg.norm(offset)) > radius
+
+    def run(self) -> Status:
+        side = self.side
+        scene = self.scene
+        if scene.holder(self.end) != side:
+            return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
+        loop = self.loop() or self.last_loop
+        if loop is None:
+            return self.finish(Status.FAILURE, Condition.NO_LOOP)
+        self.last_loop = loop
+        x = scene.hand(side)
+        if not self.staged and self.reach is not None and self.base_goal is None:
+            self.reposition(loop)
+        if not self.staged and self.other_local is not None:  # the other hand rides along with the base
+            scene.refs[OTHER[side]] = scene.robot.to_world(self.other_local[None])[0]
+        if not self.staged:  # to the entry side of the loop as it is now, then follow the field
+            self._stage(loop, x)
             return Status.RUNNING
         if self.orient is None:  # current direction: field at the hand points through the loop away from it
             plane = loop.plane()
-            toward = plane.centroid - x
-            self.orient = 1 if float(np.dot(plane.normal, toward)) > 0 else -1
+            self.orient = 1 if float(np.dot(plane.normal, plane.centroid - x)) > 0 else -1
         oriented = loop if self.orient > 0 else loop.reversed()
-        if self.reverse:
-            oriented = oriented.reversed()
+        self.path.append(x)
+        if self._missed(oriented, x):
+            self.failed_path = np.array(self.path)
+            return self.finish(Status.FAILURE, Condition.MISSED_LOOP)
         reference = self.controller.step(x, oriented)
         if reference is None:
             if self.controller.stop_reason is field.StopReason.FIELD_PEAK:
-                self.condition = "passed through, |B| dropped"
-                return Status.SUCCESS
-            self.condition = f"insertion stopped: {self.controller.stop_reason.value}"
-            return Status.FAILURE
-        self.scene.refs[side] = reference
+                return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH)
+            return self.finish(Status.FAILURE, Condition.INSERTION_STOPPED, self.controller.stop_reason.value)
+        if self.nudge is not None:
+            reference = reference + self.nudge(self)
+        scene.refs[side] = reference
         other = OTHER[side]
-        if self.receiver and self.scene.world.held[other] is None:
-            xo = self.scene.hand(other)
+        if self.receiver and scene.world.held[other] is None:
+            xo = scene.hand(other)
             plane = oriented.plane()
             if float(np.dot(xo - plane.centroid, plane.normal)) > self.standoff:
-                self.scene.refs[other] = field.next_reference(xo, oriented.reversed(), self.p)
+                scene.refs[other] = field.next_reference(xo, oriented.reversed(), self.p)
         return Status.RUNNING
+
+
+class Retrace(Action):
+    """Fallback of a missed insertion: back along its path to where its field phase started (nothing if none)."""
+
+    action = "retrace"
+
+    def __init__(self, name, scene, step, arm, log, insertion: Insertion, **kw) -> None:
+        super().__init__(name, scene, step, arm, log, **kw)
+        self.insertion = insertion
+
+    def start(self) -> None:
+        path = self.insertion.failed_path
+        self.points = [] if path is None else list(path[::-1][::3]) + [path[0]]
+        self.insertion.failed_path = None
+        self.side = self.insertion.side
+        self.stall = Stall(0.3, 5e-4)
+        if self.points:
+            self.scene.rigid.add(self.side)
+
+    def cleanup(self) -> None:
+        if self.points:
+            self.scene.rigid.discard(self.side)
+
+    def run(self) -> Status:
+        if not self.points:
+            return Status.SUCCESS  # first attempt: nothing to undo (no step record)
+        goal = self.points[0]
+        self.scene.refs[self.side] = goal
+        gap = float(np.linalg.norm(self.scene.hand(self.side) - goal))
+        if gap < 0.004 or self.stall.update(gap, self.dt):
+            self.points.pop(0)
+            self.stall.reset()
+            if not self.points:
+                return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE)
+        return Status.RUNNING
+
+
+class Tighten(Action):
+    """Step 10's end: let the fixture go and draw both ends apart until the knot is tight.
+
+    Each hand moves away from the knot (the rope's middle between the held
+    ends) horizontally, at ``speed`` [m/s]. Criterion: the cord's tension at
+    each hand (the grasp constraint's force) reaches ``tension`` [N]: the knot
+    has closed on itself and the cord pulls back. When the hands stop getting
+    farther apart (the arms' reach, or the compliant grip yielding) before that,
+    the knot is loose: FAILURE with :attr:`Condition.LOOSE` (the tree re-grasps
+    nearer the knot and pulls again). ``limit`` [m] caps how far each hand
+    pulls (the forced-fault tests use it).
+    """
+
+    action = "tighten"
+
+    def __init__(self, name, scene, step, arm, log, tension: float = 1.0, speed: float = 0.04,
+                 limit: Callable[[], float] | float = 0.25, **kw) -> None:
+        super().__init__(name, scene, step, arm, log, **kw)
+        self.tension, self.speed, self.limit = tension, speed, limit
+
+    def start(self) -> None:
+        world = self.scene.world
+        if world.clamped:
+            world.clamp([], "released for tightening")
+        self.stall = Stall(0.4, 5e-4)
+        self.origin = {s: self.scene.hand(s) for s in ("left", "right")}
+        self.peak = 0.0
+        self.scene.rigid.update(("left", "right"))  # the criterion is the force itself, not the grip yielding
+
+    def cleanup(self) -> None:
+        self.scene.rigid.difference_update(("left", "right"))
+
+    def run(self) -> Status:
+        scene = self.scene
+        world = scene.world
+        if any(world.held[s] is None for s in ("left", "right")):
+            return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
+        rope = world.rope()
+        lo, hi = sorted(world.held.values())
+        knot = rope[lo:hi + 1].mean(axis=0)
+        forces = {s: world.grip_force(s) for s in ("left", "right")}
+        self.peak = max(self.peak, min(forces.values()))
+        if all(f >= self.tension for f in forces.values()):
+            return self.finish(Status.SUCCESS, Condition.TIGHT, f"{min(forces.values()):.2f} N at the hands")
+        limit = self.limit() if callable(self.limit) else self.limit
+        moved = 0.0
+        for s in ("left", "right"):
+            x = scene.hand(s)
+            away = x - knot
+            away[2] = 0.0
+            norm = float(np.linalg.norm(away))
+            away = away / norm if norm > 1e-9 else np.zeros(3)
+            travelled = float(np.linalg.norm(x - self.origin[s]))
+            moved += travelled
+            scene.refs[s] = x + (self.speed * self.dt * away if travelled < limit else 0.0)
+        if self.stall.update(-moved, self.dt):
+            return self.finish(Status.FAILURE, Condition.LOOSE, f"{self.peak:.2f} N at most")
+        return Status.RUNNING
+
+
+class Recover(py_trees.decorators.Decorator):
+    """The tree's fallback: when the child fails with one of ``conditions``, record it and run the child again.
+
+    At most ``attempts`` retries; any other failure (or one retry too many) is
+    passed up. Which condition ended the child is read from the typed step log.
+    """
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, log: EventLog, scene: KnotScene,
+                 kind: Fallback, conditions: set[Condition], attempts: int = 2) -> None:
+        super().__init__(name=name, child=child)
+        self.log, self.scene, self.kind, self.conditions, self.attempts = log, scene, kind, conditions, attempts
+        self.used = 0
+
+    def initialise(self) -> None:
+        self.used = 0
+
+    def update(self) -> Status:
+        if self.decorated.status != Status.FAILURE:
+            return self.decorated.status
+        last = self.log.steps[-1] if self.log.steps else None
+        if last is None or last.condition not in self.conditions or self.used >= self.attempts:
+            return Status.FAILURE
+        self.used += 1
+        self.log.fallbacks.append(FallbackEvent(self.scene.time, self.kind, last.step, self.used))
+        return Status.RUNNING  # the child starts afresh on the next tick
+
+
+class After(py_trees.behaviour.Behaviour):
+    """Condition: FAILURE right after a step ended with one of ``conditions`` (so a fallback branch runs), else
+    SUCCESS. Reads the typed step log."""
+
+    def __init__(self, name: str, log: EventLog, conditions: set[Condition]) -> None:
+        super().__init__(name)
+        self.log, self.conditions = log, conditions
+
+    def update(self) -> Status:
+        last = self.log.steps[-1] if self.log.steps else None
+        return Status.FAILURE if last is not None and last.condition in self.conditions else Status.SUCCESS

@@ -1,21 +1,28 @@
 """Knot identification of an open rope or a closed space curve.
 
-An open rope is closed "far away": each end is pushed radially out from the
-curve's centroid to a sphere of radius ``closure_factor`` times the curve's
-extent, and the two far points are joined along a great circle of that sphere.
-The closed polygon is projected on a generic plane (random rotation); its
-crossings give a Gauss code, the arcs between under-passes give the Alexander
-(Fox) matrix, and the Alexander polynomial Delta(t) is any (n-1)-minor of it,
-computed exactly with integers (evaluation at integer t, Bareiss elimination,
-exact Lagrange interpolation). |Delta(-1)| is the knot determinant.
+An open rope is typed the standard way, by random closures: each end is
+joined to its own random point on a sphere far away (10 times the rope's
+extent round its centroid), and the two points are joined along that sphere
+(topoly's ``Closure.TWO_POINTS``). Each closed polygon is projected on a
+random plane; its crossings give a Gauss code, the arcs between under-passes
+the Alexander (Fox) matrix, and the Alexander polynomial Delta(t) is any
+(n-1)-minor of it. The identified knot is the type most closures give, and
+the **certainty** is the fraction of closures that give it (:func:`identify_open`).
+A loose knot, or one with short tails, gives a low certainty: many closures
+then pass through it and undo it.
+
+The minor's determinant is evaluated at the N-th roots of unity (complex LU,
+batched) and its integer coefficients recovered by an inverse FFT and
+rounding; when rounding is not clean (never seen for the crossings of a rope)
+it falls back to exact integer arithmetic (Bareiss elimination at integer
+points, exact interpolation). |Delta(-1)| is the knot determinant.
 
 Names come from a small table of Alexander polynomials (normalised: lowest
 power t^0, Delta(1) = +1). Within the knots a two-armed robot can tie
 (unknot, 3_1, 4_1, 5_2, 7_3) the polynomial is a complete identification; a
 curve whose polynomial is not in the table is reported as ``"unknown"``.
 
-Pure NumPy and the standard library; :func:`topoly_name` cross-checks with
-topoly when it is installed.
+Pure NumPy and the standard library (topoly is the tests' independent oracle).
 """
 
 from __future__ import annotations
@@ -42,7 +49,6 @@ KNOT_TABLE: dict[tuple[int, ...], str] = {
     (2, -3, 3, -3, 2): "7_3",
     (4, -7, 4): "7_4",
     (1, -2, 3, -2, 1): "3_1#3_1",
-    (1, -2, 3, -2, 1) + (): "3_1#3_1",
 }
 NAMES = {name: poly for poly, name in KNOT_TABLE.items()}
 
@@ -155,14 +161,9 @@ def crossings(closed, rotation: np.ndarray) -> list[tuple[float, float, int]]:
     return result
 
 
-def alexander_polynomial(closed, rotation: np.ndarray | None = None) -> tuple[tuple[int, ...], int]:
-    """Normalised Alexander polynomial of a closed polygon and the crossing count used."""
-    if rotation is None:
-        rotation = _random_rotation(np.random.default_rng(12345))
-    cross = crossings(closed, rotation)
+def _alexander_rows(cross: list[tuple[float, float, int]]) -> list[tuple[int, int, int, int]]:
+    """Per crossing: (over arc, incoming under arc, outgoing under arc, sign)."""
     n = len(cross)
-    if n < 3:
-        return (1,), n
     unders = sorted(range(n), key=lambda c: cross[c][1])
     under_positions = [cross[c][1] for c in unders]
     # arc k starts at under-pass k (sorted) and runs to under-pass k+1
@@ -172,11 +173,27 @@ def alexander_polynomial(closed, rotation: np.ndarray | None = None) -> tuple[tu
         k = int(np.searchsorted(under_positions, position, side="right")) - 1
         return k % n
 
-    rows = []
-    for c, (over, _under, sign) in enumerate(cross):
-        k = rank[c]
-        incoming, outgoing, o = (k - 1) % n, k, arc_at(over)
-        rows.append((o, incoming, outgoing, sign))
+    return [(arc_at(over), (rank[c] - 1) % n, rank[c], sign) for c, (over, _under, sign) in enumerate(cross)]
+
+
+def _fox_matrices(rows, t: np.ndarray) -> np.ndarray:
+    """The Alexander matrices' (n-1)-minors at each value of ``t (N,)``: shape (N, n-1, n-1)."""
+    n = len(rows)
+    m = np.zeros((len(t), n, n), dtype=np.result_type(t, np.complex128))
+    for r, (o, i, j, sign) in enumerate(rows):
+        if sign > 0:
+            m[:, r, o] += 1 - t
+            m[:, r, i] += t
+            m[:, r, j] += -1
+        else:
+            m[:, r, o] += t - 1
+            m[:, r, i] += 1
+            m[:, r, j] += -t
+    return m[:, 1:, 1:]
+
+
+def _polynomial_exact(rows) -> list[Fraction]:
+    n = len(rows)
 
     def det_at(t: int) -> Fraction:
         m = [[0] * n for _ in range(n)]
@@ -189,43 +206,137 @@ def alexander_polynomial(closed, rotation: np.ndarray | None = None) -> tuple[tu
                 m[r][o] += t - 1
                 m[r][i] += 1
                 m[r][j] += -t
-        minor = [row[1:] for row in m[1:]]
-        return Fraction(_bareiss(minor))
+        return Fraction(_bareiss([row[1:] for row in m[1:]]))
 
-    degree = n - 1
-    xs = list(range(2, degree + 3))
-    ys = [det_at(x) for x in xs]
-    coeffs = _interpolate(xs, ys)
-    return _normalise(coeffs), n
+    xs = list(range(2, n + 2))
+    return _interpolate(xs, [det_at(x) for x in xs])
+
+
+def _polynomial(rows) -> list:
+    """Coefficients (t^0 first) of the minor's determinant: roots of unity + inverse FFT, exact if unclean."""
+    n = len(rows)
+    size = n  # the minor's determinant has degree <= n - 1
+    t = np.exp(-2j * np.pi * np.arange(size) / size)
+    values = np.linalg.det(_fox_matrices(rows, t))
+    coeffs = np.fft.ifft(values)
+    rounded = np.round(coeffs.real)
+    if np.all(np.isfinite(coeffs)) and np.max(np.abs(coeffs - rounded)) < 1e-3:
+        return [int(c) for c in rounded]
+    return _polynomial_exact(rows)
+
+
+def alexander_polynomial(closed, rotation: np.ndarray | None = None) -> tuple[tuple[int, ...], int]:
+    """Normalised Alexander polynomial of a closed polygon and the crossing count used."""
+    if rotation is None:
+        rotation = _random_rotation(np.random.default_rng(12345))
+    cross = crossings(closed, rotation)
+    n = len(cross)
+    if n < 3:
+        return (1,), n
+    return _normalise(_polynomial(_alexander_rows(cross))), n
+
+
+def knot_name(poly: tuple[int, ...]) -> str:
+    """The table's name of a normalised Alexander polynomial, or "unknown"."""
+    return KNOT_TABLE.get(poly, "unknown")
 
 
 def identify(points, closed: bool = False, directions: int = 3, seed: int = 0,
              closure: str = "radial") -> KnotIdentity:
-    """Identify the knot of a rope ``(n, 3)`` [m] (closed far away unless ``closed``).
-
-    ``closure`` is the far-away closure's mode (see :func:`close_far_away`).
+    """Identify the knot of a closed curve ``(n, 3)`` [m] (an open one is closed far away by ``closure``).
 
     The polynomial is computed in ``directions`` random generic projections
-    and the most common result is taken (all agree for a generic curve).
+    and the most common result is taken (all agree for a generic curve). For
+    an open rope use :func:`identify_open` (random closures, with a certainty).
     """
     curve = _points(points) if closed else close_far_away(points, mode=closure)
     rng = np.random.default_rng(seed)
     results = [alexander_polynomial(curve, _random_rotation(rng)) for _ in range(max(1, directions))]
     poly, _ = Counter(r[0] for r in results).most_common(1)[0]
     n_cross = min(r[1] for r in results if r[0] == poly)
-    det = abs(sum(c * (-1) ** k for k, c in enumerate(poly)))
-    return KnotIdentity(KNOT_TABLE.get(poly, "unknown"), poly, det, n_cross)
+    return KnotIdentity(knot_name(poly), poly, _determinant(poly), n_cross)
 
 
-def topoly_name(points, closed: bool = False, closure: str = "radial") -> str:
-    """topoly's name for the curve (the most probable one), closed far away here first (as :func:`identify`)."""
-    import topoly
+def _determinant(poly: tuple[int, ...]) -> int:
+    return abs(sum(c * (-1) ** k for k, c in enumerate(poly)))
 
-    curve = _points(points) if closed else close_far_away(points, mode=closure)
-    result = topoly.alexander(curve.tolist(), closure=topoly.Closure.CLOSED, translate=True)
-    if isinstance(result, dict):
-        return max(result.items(), key=lambda kv: kv[1])[0]
-    return str(result)
+
+CLOSURES = 200  # random closures per identification (the standard count)
+CERTAIN = 0.8  # the certainty a knot must reach to count as tied
+
+
+@dataclass(frozen=True)
+class OpenKnotIdentity:
+    """The knot type of an open rope from random two-point closures.
+
+    Attributes:
+        name: The dominant type ("0_1", "3_1", ..., or "unknown").
+        certainty: Fraction [0, 1] of the closures that give ``name``.
+        alexander: Its normalised Alexander polynomial (t^0 first).
+        determinant: |Delta(-1)|.
+        distribution: Type -> fraction of closures, most frequent first.
+        closures: How many closures were drawn.
+        seed: Their seed.
+    """
+
+    name: str
+    certainty: float
+    alexander: tuple[int, ...]
+    determinant: int
+    distribution: dict[str, float]
+    closures: int
+    seed: int
+
+    def is_certainly(self, knot: str, threshold: float = CERTAIN) -> bool:
+        """The dominant type is ``knot`` with certainty at least ``threshold``."""
+        return self.name == knot and self.certainty >= threshold
+
+    def to_dict(self) -> dict:
+        return {"identified": self.name, "certainty": self.certainty, "alexander": list(self.alexander),
+                "determinant": self.determinant, "closure": "two random points on a sphere of 10x the extent",
+                "closures": self.closures, "closure_seed": self.seed, "distribution": dict(self.distribution)}
+
+
+def two_point_closure(points, rng: np.random.Generator, factor: float = 10.0, arc_points: int = 16) -> np.ndarray:
+    """One random two-point closure of an open curve ``(n, 3)``: each end joined to its own uniformly random
+    point on the sphere of ``factor`` times the curve's extent round its centroid, those two points joined
+    along that sphere (the shorter great-circle arc). Returns the closed polygon (last != first)."""
+    p = _points(points)
+    centre = p.mean(axis=0)
+    radius = factor * max(float(np.max(np.linalg.norm(p - centre, axis=1))), 1e-9)
+    u = rng.normal(size=(2, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    u0, u1 = u  # u0 joins Rf (the last vertex), u1 joins R0
+    cos_angle = float(np.clip(u0 @ u1, -1.0, 1.0))
+    angle = math.acos(cos_angle)
+    if angle < 1e-9:
+        arc = np.zeros((0, 3))
+    else:
+        s = np.linspace(0.0, 1.0, arc_points)[1:-1, None]
+        # slerp between u0 and u1
+        arc = (np.sin((1 - s) * angle) * u0 + np.sin(s * angle) * u1) / math.sin(angle)
+    return np.vstack([p, centre + radius * u0, centre + radius * arc, centre + radius * u1])
+
+
+def identify_open(points, tries: int = CLOSURES, seed: int = 0) -> OpenKnotIdentity:
+    """The knot type of an open rope ``(n, 3)`` [m]: the type most of ``tries`` random two-point closures give,
+    and the fraction that give it (the certainty). Each closure is projected along its own random direction."""
+    if isinstance(tries, bool) or not isinstance(tries, int) or not 1 <= tries <= 10_000:
+        raise ValueError(f"tries must be an integer in [1, 10000], got {tries!r}")
+    p = _points(points)
+    rng = np.random.default_rng(seed)
+    polys = []
+    for _ in range(tries):
+        closed = two_point_closure(p, rng)
+        polys.append(alexander_polynomial(closed, _random_rotation(rng))[0])
+    counts = Counter(polys)
+    by_name: Counter = Counter()
+    for poly, k in counts.items():
+        by_name[knot_name(poly)] += k
+    name, k = by_name.most_common(1)[0]
+    poly = max((pp for pp in counts if knot_name(pp) == name), key=lambda pp: counts[pp])
+    distribution = {n_: c / tries for n_, c in by_name.most_common()}
+    return OpenKnotIdentity(name, k / tries, poly, _determinant(poly), distribution, tries, int(seed))
 
 
 # ----------------------------------------------------------------- helpers
@@ -301,16 +412,6 @@ def _normalise(coeffs: list[Fraction]) -> tuple[int, ...]:
 def ring_passes(points, ring) -> tuple[int, int]:
     """(signed, unsigned) number of times the open rope ``(n, 3)`` passes through the ring's disk."""
     return _disk_crossings(_points(points), ring, closed=False)
-
-
-def ring_linking(points, ring, closure: str = "tangent") -> int:
-    """Linking number of the rope (closed far away) with a near-planar ring ``(k, 3)`` [m].
-
-    Counts the signed crossings of the closed rope polygon through the ring's
-    spanning disk (the ring's best-fit plane, inside the ring's projected
-    polygon); exact for a planar ring, sign by the ring's vertex order.
-    """
-    return _disk_crossings(close_far_away(points, mode=closure), ring, closed=True)[0]
 
 
 def _disk_crossings(curve: np.ndarray, ring, closed: bool) -> tuple[int, int]:

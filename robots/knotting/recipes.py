@@ -1,4 +1,4 @@
-"""Knots as data: recipes are step sequences in the paper's numbering.
+"""Knots as data: recipes are step sequences in the paper's numbering, with the tree's tuning numbers.
 
 Steps (paper, Sec. "Tying Knots"; R0 and Rf are the rope's ends; arm 1 is the
 left hand, arm 2 the right hand at the start):
@@ -7,14 +7,69 @@ left hand, arm 2 the right hand at the start):
 2 arm 2 grasps Rf; 3 insert Rf through the ring; 4 arm 1 grasps Rf, arm 2
 releases it; 5 arm 2 grasps R0; 6 construct a rope loop: turn base (6.1) or
 twist rope (6.2); 7 pass R0 through the rope loop; 8 release Rf; 9 the other
-arm grasps R0, the inserting arm releases it; 10 grasp Rf again.
+arm grasps R0, the inserting arm releases it; 10 grasp Rf again (and draw the
+ends out until the knot is tight).
 
 Adding a knot is adding an entry to :data:`RECIPES`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The behaviour tree's numbers (units in brackets); a recipe may change some.
+
+    Attributes:
+        reach: Where a hand reaching for a rope end or loop wants it, in the torso frame (x, |y|) [m];
+            the base moves (rate limited) when it is not within the arm's reach.
+        backoff_4: How far the right hand backs off after handing Rf over (torso frame) [m].
+        backoff_up: How far a hand backs off (up) after the releases of steps 8 and 9 [m].
+        ring_hysteresis: Fraction [-] by which |B| falls below its peak before an insertion through the
+            ring stops (it has passed through).
+        rope_hysteresis: The same for an insertion through the rope's own loop [-].
+        rope_approach: Distance [m] off the rope loop's centroid, on the entry side, where the field phase
+            of step 7 starts.
+        rope_approach_again: The same for a second pass (7_3) [m].
+        descend: Height [m] above the start point from which the hand of step 7 comes down to it (on the
+            entry side, clear of the crossing).
+        rim: Clearance [m] outside the loop's largest radius when going round its rim to the entry side.
+        rim_again: The same for a second pass [m].
+        again_speed: Speed of a second pass's field phase, as a fraction of the hand speed [-] (the tail
+            slides round the first wrap).
+        twist_gap: Vertices beyond the crossing before a touching pair of legs counts as a twist [-].
+        grasp_inset: How many vertices nearer the knot a re-grasp for re-tightening closes on [-].
+        handover_inset: Step 9 takes R0 this many vertices in from its end [-] (nearer the loop, within reach).
+        tension: The tightening criterion: cord tension at each hand [N].
+        pull_speed: Speed at which the hands draw the ends apart while tightening [m/s].
+        pull_limit: Farthest each hand pulls in one tightening [m].
+        regrasps: Re-grasps after a drop (step 3) [-].
+        insertion_retries: Retries of an insertion that missed its loop [-].
+        retightens: Re-tightenings of a loose knot [-].
+    """
+
+    reach: tuple[float, float] = (0.14, 0.03)
+    backoff_4: tuple[float, float, float] = (0.0, -0.03, 0.0)
+    backoff_up: float = 0.02
+    ring_hysteresis: float = 0.3
+    rope_hysteresis: float = 0.25
+    rope_approach: float = 0.035
+    rope_approach_again: float = 0.03
+    descend: float = 0.05
+    rim: float = 0.02
+    rim_again: float = 0.015
+    again_speed: float = 0.4
+    twist_gap: int = 0
+    grasp_inset: int = 4
+    handover_inset: int = 2
+    tension: float = 1.0
+    pull_speed: float = 0.04
+    pull_limit: float = 0.25
+    regrasps: int = 3
+    insertion_retries: int = 2
+    retightens: int = 2
 
 
 @dataclass(frozen=True)
@@ -24,13 +79,21 @@ class Recipe:
     Attributes:
         knot: Knot name ("0_1" for the unknot, "3_1", ...).
         steps: Paper step numbers in execution order (1 first).
-        layout: Changes to the scene's :class:`~.scene.SceneSpec` this knot needs, as (field, value)
-            pairs (7_3: a longer R0 leg, the slack its second wrap takes up).
+        layout: Changes to the scene's :class:`~.scene.SceneSpec` this knot needs, as (field, value) pairs.
+        tuning: The tree's numbers for this knot.
+        stages: The knot the rope is to be after each pass of step 7 (what the pass is planned for);
+            default: the knot itself after every pass.
     """
 
     knot: str
     steps: tuple[int, ...]
     layout: tuple[tuple[str, float], ...] = ()
+    tuning: Tuning = field(default_factory=Tuning)
+    stages: tuple[str, ...] = ()
+
+    def stage(self, index: int) -> str:
+        """The knot the rope should be after pass ``index`` (0-based) of step 7."""
+        return self.stages[index] if index < len(self.stages) else self.knot
 
     @property
     def twists(self) -> int:
@@ -42,13 +105,16 @@ class Recipe:
         """How many times step 7 (insertion through the rope loop) is executed."""
         return self.steps.count(7)
 
+    def tuned(self, **changes) -> Recipe:
+        return replace(self, tuning=replace(self.tuning, **changes))
+
 
 RECIPES: dict[str, Recipe] = {
     "0_1": Recipe("0_1", (1, 2, 3, 4, 5)),
     "3_1": Recipe("3_1", (1, 2, 3, 4, 5, 6, 7, 8, 9, 10)),
     "4_1": Recipe("4_1", (1, 2, 3, 4, 5, 6, 6, 7, 8, 9, 10)),
     "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10)),
-    "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), layout=(("r0_extra", 0.06),)),
+    "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3")),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 

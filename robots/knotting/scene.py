@@ -1,18 +1,22 @@
-"""The knotting scene: rope world + NAO + references, advanced one control tick at a time.
+"""The knotting scene: the rope world + NAO + references, advanced one control tick at a time.
 
 Every control tick (``control_dt`` [s]) the actions write hand references
-(world frame [m]) and the base reference; :meth:`Scene.advance` then
+(world frame [m]) and the base reference; :meth:`KnotScene.advance` then
 
-1. limits each hand reference to ``hand_speed`` [m/s] from the current hand and,
-   when the rope the hand pulls on is stretched beyond ``yield_stretch``,
-   drops the part of the step along the pull (a force-limited grip; hands
-   following the field in an insertion keep to their path),
-2. solves the arm's IK (warm-started) and places the hand's mocap body at the
+1. moves the base toward its reference (bounded linear and angular speed),
+   never closer to the table's centre than ``base_clearance`` (NAO stands at
+   the table and walks round it, it does not walk through it),
+2. limits each hand reference to ``hand_speed`` [m/s] from the current hand,
+   keeps the grip point above the table top and, when the rope the hand pulls
+   on is stretched beyond ``yield_stretch``, drops the part of the step along
+   the pull (a force-limited grip; hands following the field keep to their path),
+3. solves the arm's IK (warm-started) and places the hand's mocap body at the
    arm's forward kinematics (so an unreachable reference leaves the hand where
    the arm can get, never where it was asked to be),
-3. moves the base toward its reference (bounded speed),
 4. places the anchoring ring as the disturbance provider says,
-5. steps the physics ``control_dt / timestep`` times and records the state.
+5. steps the physics ``control_dt / timestep`` times, then measures what a
+   reviewer checks (rope self-distance, rope to ring, hands and table) and
+   records the state.
 """
 
 from __future__ import annotations
@@ -25,93 +29,110 @@ import numpy as np
 
 from field import Loop
 
-from .rope import HANDS, RopeSpec, RopeWorld, ring_polyline
+from .events import ActiveStep
+from .rope import HANDS, RopeSpec, RopeWorld, WorldSpec, ring_polyline
 
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """Geometry of the scene (robot at the origin facing +x at the start).
+    """Layout and control limits of the scene (robot torso at the origin facing +x at the start).
 
-    The rope lies as a lasso: both legs come down through the (large,
-    horizontal) anchoring ring to a *neck* below it, and the rope between
-    the legs is a horizontal *eye* (a circle) beside the neck, on the +y
-    side. Step 6 turns the base about the vertical through the neck, which
-    crosses the legs at the neck and closes the eye into the rope's own loop;
-    step 7 passes R0 down through it.
+    The cord lies coiled on a small round table (see :class:`~.rope.WorldSpec`)
+    with both ends near the middle, under the anchoring ring, which a post
+    clamped to the table's edge holds above the table. Step 3 threads Rf up
+    through the ring, step 5 lifts R0 up through it too, so both legs hang from
+    the hands through the ring in a U (a lasso). Step 6 turns the base about
+    the vertical through the ring's centre: the legs cross below the ring and
+    the bottom of the U hangs from that crossing as the rope's own loop.
 
     Attributes:
-        ring_center: Anchoring ring centre [m] (world); the neck is below it.
-        ring_normal: Ring normal (the insertion direction through it).
+        ring_center: Anchoring ring centre [m] (world).
+        ring_normal: Ring normal (unit after normalising; +z: horizontal ring).
+        rope_length: Length of the cord [m].
+        coil_radius: Outer radius of the coil the cord lies in on the table at the start [m] (the tray's rim
+            holds it; see :class:`~.rope.WorldSpec`).
+        ends_at: Direction (angle about the table's centre, from +x) [rad] toward which both ends lie.
+        coil_sense: +1: the coil runs anticlockwise (seen from above) from R0, -1 clockwise.
         hold_height: Height at which both hands hold the rope ends [m].
-        hold_offset: Half the distance between the holding hands (along y) [m].
-        neck_height: Height of the neck and of the eye's plane [m].
-        eye_radius: Radius of the eye [m].
+        hold_offset: Half the distance between the holding hands (along the robot's y) [m].
+        hold_shift: Offsets of the left and right hold points [m] (the trial randomisation moves them).
+        lift_clearance: Height above the ring at which a lifted end passes over its centre [m].
         control_dt: Control tick [s].
         hand_speed: Largest hand speed [m/s].
         base_speed: Largest base speed [m/s].
         turn_speed: Largest base angular speed [rad/s] (TurnBase is rate limited to it).
-        turn_sign: Sense of the turns of step 6 (+1 counter-clockwise seen from above).
+        turn_sign: Sense of the turns of step 6 (+1 counter-clockwise seen from above); -1 walks NAO round
+            the table's +y side, away from the ring's post.
+        base_clearance: Smallest distance from the torso's vertical axis to the table's centre [m]: the
+            table's radius and the ring's post beside it (10 cm) plus NAO's chest (4.9 cm in front of the
+            torso axis) plus 6 mm.
         yield_stretch: Rope stretch (edge / rest length) above which a holding hand stops pulling
             further along the rope (a force-limited grip).
-        loop_entry: Side from which R0 enters the rope's own loop in step 7 (world direction) after an
-            odd number of turns of step 6; the opposite side after an even number.
-        r0_extra: Extra length [m] of the R0 leg (it bulges out, -y, above the ring); 0 for the
-            standard lasso. 7_3's second wrap of R0 round the loop needs the slack.
     """
 
-    ring_center: tuple[float, float, float] = (0.14, -0.02, 0.45)
+    ring_center: tuple[float, float, float] = (0.155, 0.0, 0.49)
     ring_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    hold_height: float = 0.50
+    rope_length: float = 0.45
+    coil_radius: float = 0.075
+    ends_at: float = -2.6
+    coil_sense: float = 1.0
+    hold_height: float = 0.55
     hold_offset: float = 0.06
-    neck_height: float = 0.40
-    eye_radius: float = 0.04
+    hold_shift: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    lift_clearance: float = 0.03
     control_dt: float = 0.01
     hand_speed: float = 0.08
     base_speed: float = 0.1
     turn_speed: float = 0.6
     turn_sign: float = -1.0
+    base_clearance: float = 0.155
     yield_stretch: float = 1.15
-    loop_entry: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    r0_extra: float = 0.0
 
     def hold(self, side: str) -> tuple[float, float, float]:
-        """Where ``side`` holds its rope end before step 6 [m] (either side of the neck)."""
+        """Where ``side`` holds its rope end before step 6 [m] (either side above the ring)."""
         cx, cy, _ = self.ring_center
         sign = 1.0 if side == "left" else -1.0
-        return (cx, cy + sign * self.hold_offset, self.hold_height)
+        shift = self.hold_shift[0 if side == "left" else 1]
+        return (cx + shift[0], cy + sign * self.hold_offset + shift[1], self.hold_height + shift[2])
+
+    def above_ring(self, side: str) -> tuple[float, float, float]:
+        """A point ``lift_clearance`` above the ring's centre, offset a little toward ``side``'s hold [m]."""
+        cx, cy, cz = self.ring_center
+        sign = 1.0 if side == "left" else -1.0
+        return (cx, cy + 0.3 * sign * self.hold_offset, cz + self.lift_clearance)
 
 
-def initial_rope(spec: SceneSpec, spacing: float = 0.0125) -> np.ndarray:
-    """Initial rope shape [m] from R0 to Rf (the lasso, see :class:`SceneSpec`).
+def initial_rope(spec: SceneSpec, world: WorldSpec, rope: RopeSpec) -> np.ndarray:
+    """The cord at rest on the table [m], R0 to Rf: coiled inside the tray's rim round the ring's axis.
 
-    R0 floats just below the right hold pose, its leg comes down through the
-    ring to the neck, the eye lies horizontally on the +y side of the neck,
-    and the Rf leg lies slack under the ring, its end Rf pointing up below the
-    ring for step 2.
+    The coil starts at R0 against the rim (radius ``coil_radius``) and runs
+    round (``coil_sense``); when the cord is longer than one turn it
+    spirals inward by 2.1 diameters per turn so it never lies on itself. It is
+    turned so that both ends lie toward ``ends_at`` (the robot's right front),
+    where the right arm reaches down to the table. The cord is stress-free
+    straight (:func:`~.rope.straighten_rest_shape`): the rim, not friction,
+    keeps the coil from springing open.
     """
-    from scipy.interpolate import CubicSpline  # scipy comes with the field/robot stack
-
-    cx, cy, cz = spec.ring_center
-    zn, r = spec.neck_height, spec.eye_radius
-    h = spec.hold_offset
-    e = spec.r0_extra
-    ctrl = [(cx, cy - 0.9 * h, spec.hold_height - 0.01)]
-    if e > 0:  # a longer R0 leg: it bulges out (-y) above the ring before coming down through it
-        ctrl.append((cx + 0.015, cy - 0.9 * h - e, spec.hold_height - 0.005))
-    ctrl += [(cx + 0.01, cy - 0.5 * h, 0.5 * (spec.hold_height + zn)),
-            (cx + 0.012, cy - 0.004, zn + 0.006)]
-    for a in np.linspace(-0.5 * math.pi, 1.5 * math.pi, 13)[2:-2]:
-        ctrl.append((cx + r * math.cos(a), cy + r + r * math.sin(a), zn))
-    ctrl += [(cx - 0.012, cy - 0.004, zn + 0.006), (cx - 0.04, cy - 0.015, zn + 0.01),
-             (cx - 0.065, cy + 0.01, zn + 0.015), (cx - 0.06, cy + 0.045, zn + 0.02),
-             (cx - 0.03, cy + 0.05, cz - 0.025), (cx - 0.012, cy + 0.025, cz - 0.02),
-             (cx - 0.005, cy + 0.005, cz - 0.018)]
-    ctrl = np.array(ctrl)
-    t = np.r_[0, np.cumsum(np.linalg.norm(np.diff(ctrl, axis=0), axis=1))]
-    dense = CubicSpline(t, ctrl)(np.linspace(0, t[-1], 4000))
-    s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))]
-    n = int(round(s[-1] / spacing)) + 1
-    return np.stack([np.interp(np.linspace(0, s[-1], n), s, dense[:, k]) for k in range(3)], axis=1)
+    cx, cy, _ = spec.ring_center
+    tx, ty = world.table_center
+    z = world.table_height + rope.radius + 0.5 * world.margin
+    rho = spec.coil_radius
+    pitch = 2.1 * 2 * rope.radius  # radius lost per turn [m]
+    # arc length of r(t) = rho - pitch t / (2 pi) over t in [0, T]
+    k = pitch / (2 * math.pi)
+    total = (rho - math.sqrt(max(rho * rho - 2 * k * spec.rope_length, 0.0))) / k
+    if not math.isfinite(total) or rho - k * total < 3 * rope.radius:
+        raise ValueError(f"a cord of {spec.rope_length} m does not fit in a coil of radius {rho} m")
+    t = np.linspace(0.0, total, max(400, int(total * 200)))
+    d = total % (2 * math.pi)  # the ends straddle ends_at: the short way between them is centred on it
+    sense = 1.0 if spec.coil_sense > 0 else -1.0
+    start = spec.ends_at - sense * (0.5 * d + (math.pi if d > math.pi else 0.0))
+    angle = start + sense * t
+    radius = rho - k * t
+    points = np.stack([tx + radius * np.cos(angle), ty + radius * np.sin(angle), np.full_like(t, z)], axis=1)
+    s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+    n = max(int(round(s[-1] / rope.spacing)) + 1, 3)
+    return np.stack([np.interp(np.linspace(0, s[-1], n), s, points[:, i]) for i in range(3)], axis=1)
 
 
 def _segment_distances(a0, a1, b0, b1) -> np.ndarray:
@@ -123,10 +144,13 @@ def _segment_distances(a0, a1, b0, b1) -> np.ndarray:
     c = np.einsum("...i,...i", d1, r)
     b = np.einsum("...i,...i", d1, d2)
     denom = a * e - b * b
+    tiny = 1e-18
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(denom > 1e-18, np.clip((b * f - c * e) / denom, 0, 1), 0.0)
-        t = (b * s + f) / np.maximum(e, 1e-18)
-        s = np.where(t < 0, np.clip(-c / np.maximum(a, 1e-18), 0, 1), np.where(t > 1, np.clip((b - c) / np.maximum(a, 1e-18), 0, 1), s))
+        s = np.where(denom > tiny, np.clip((b * f - c * e) / denom, 0, 1), 0.0)
+        t = (b * s + f) / np.maximum(e, tiny)
+        s_low = np.clip(-c / np.maximum(a, tiny), 0, 1)
+        s_high = np.clip((b - c) / np.maximum(a, tiny), 0, 1)
+        s = np.where(t < 0, s_low, np.where(t > 1, s_high, s))
         t = np.clip(t, 0, 1)
     p = a0 + s[..., None] * d1
     q = b0 + t[..., None] * d2
@@ -153,11 +177,43 @@ def polyline_distance(a: np.ndarray, b: np.ndarray, closed_b: bool = False) -> f
     return float(np.min(_segment_distances(a[:-1, None], a[1:, None], b0[None], b1[None])))
 
 
+def point_polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance of each point ``(k, 3)`` to the polyline ``line (n, 3)`` [m], shape (k,)."""
+    p = np.asarray(points, float)[:, None]
+    a, b = line[:-1][None], line[1:][None]
+    d = b - a
+    t = np.clip(np.einsum("kni,kni->kn", p - a, d) / np.maximum(np.einsum("kni,kni->kn", d, d), 1e-18), 0, 1)
+    return np.min(np.linalg.norm(p - (a + t[..., None] * d), axis=-1), axis=1)
+
+
 @dataclass
-class Scene:
+class Clearances:
+    """The smallest gaps seen over a run (capsule axes and surfaces) [m].
+
+    Attributes:
+        self_distance: Between non-adjacent rope edges (axis to axis); the rope's diameter means touching.
+        ring: Rope axis to ring tube axis (touching: rope radius + tube radius).
+        hands: Rope axis to the hands' collision spheres' centres (touching: rope radius + sphere radius);
+            the grasped vertex and its two neighbours on each side are not counted.
+        table: Lowest rope vertex over the table top, minus the table height (touching: the rope radius).
+        stand: Rope axis to the stand's post axis (touching: rope radius + post radius).
+        self_distance_time: When the self-distance was smallest [s].
+    """
+
+    self_distance: float = float("inf")
+    ring: float = float("inf")
+    hands: float = float("inf")
+    table: float = float("inf")
+    stand: float = float("inf")
+    self_distance_time: float = 0.0
+
+
+@dataclass
+class KnotScene:
     """Everything the actions read and command.
 
     Attributes:
+        spec: The layout.
         world: The MuJoCo rope world.
         robot: The NAO model (``robots.Robot``), base pose included.
         q: Current joint angles [rad] in ``robot.joint_names`` order.
@@ -165,6 +221,10 @@ class Scene:
         base_ref: Base reference (x [m], y [m], yaw [rad]).
         ring_provider: ``tick -> Loop`` (the ring as it is now).
         tick: Control ticks so far.
+        active: The step running now (set by the actions).
+        loop_pair: The crossing (i, j) closing the rope's own loop, once the fixture holds it.
+        rigid: Hands that keep to their reference (no yielding to the rope's tension).
+        clearances: Smallest gaps seen (see :class:`Clearances`).
     """
 
     spec: SceneSpec
@@ -175,12 +235,12 @@ class Scene:
     base_ref: np.ndarray
     ring_provider: Callable[[int], Loop]
     tick: int = 0
+    active: ActiveStep | None = None
     loop_pair: tuple[int, int] | None = None
     rigid: set = field(default_factory=set)
     ik_error_max: float = 0.0
     stretch_max: float = 1.0
-    self_distance_min: float = float("inf")
-    ring_distance_min: float = float("inf")
+    clearances: Clearances = field(default_factory=Clearances)
     yaw_rate_max: float = 0.0
     record_every: int = 5
     times: list[float] = field(default_factory=list)
@@ -189,12 +249,12 @@ class Scene:
     base_log: list[tuple[float, float, float]] = field(default_factory=list)
     rope_log: list[np.ndarray] = field(default_factory=list)
     rope_every: int = 25
-    hooks: list[Callable[[Scene], None]] = field(default_factory=list)
+    hooks: list[Callable[[KnotScene], None]] = field(default_factory=list)
 
     @classmethod
-    def create(cls, spec: SceneSpec = SceneSpec(), rope: RopeSpec | None = None, robot=None,
-               ring_provider: Callable[[int], Loop] | None = None) -> Scene:
-        """Build the world and place the robot's hands where its neutral arms put them."""
+    def create(cls, spec: SceneSpec = SceneSpec(), rope: RopeSpec = RopeSpec(), world: WorldSpec = WorldSpec(),
+               robot=None, ring_provider: Callable[[int], Loop] | None = None) -> KnotScene:
+        """Build the world and place the robot's hands: the left at its hold, the right at Rf."""
         if robot is None:
             from robots import load_nao
 
@@ -202,20 +262,19 @@ class Scene:
         from robots import BasePose
 
         robot.base_pose = BasePose(0.0, 0.0, 0.0)
-        points = initial_rope(spec)
-        rope = rope or RopeSpec()
-        rope = RopeSpec(**{**rope.__dict__, "length": float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1))),
-                           "vertices": len(points)})
-        ring = ring_polyline(spec.ring_center, spec.ring_normal, rope.ring_radius, rope.ring_segments)
+        points = initial_rope(spec, world, rope)
+        ring = ring_polyline(spec.ring_center, spec.ring_normal, world.ring_radius, world.ring_segments)
         ring_loop = Loop(ring)
         provider = ring_provider or (lambda tick: ring_loop)
         q = robot.neutral()
-        starts = {"left": np.array(spec.hold("left")), "right": points[-1]}
+        starts = {"left": np.array(spec.hold("left")), "right": points[-1] + (0.0, 0.0, 0.03)}
         for side in HANDS:
             q = robot.solve_ik(side, starts[side], q).q
         hands = {side: robot.hand_position(side, q) for side in HANDS}
-        world = RopeWorld.build(points, provider(0).vertices, rope, hands)
-        return cls(spec, world, robot, q, dict(hands), np.zeros(3), provider)
+        rope_world = RopeWorld.build(points, provider(0).vertices, rope, world, hands)
+        for side in HANDS:
+            rope_world.set_hand(side, hands[side], 0.0)
+        return cls(spec, rope_world, robot, q, dict(hands), np.zeros(3), provider)
 
     # ----------------------------------------------------------- helpers
     @property
@@ -231,7 +290,7 @@ class Scene:
 
     def end_index(self, end: str) -> int:
         """Vertex index of rope end ``"R0"`` or ``"Rf"``."""
-        return 0 if end == "R0" else self.world.spec.vertices - 1
+        return 0 if end == "R0" else self.world.vertices - 1
 
     def holder(self, end: str) -> str | None:
         """Which hand holds rope end ``end`` (None if neither)."""
@@ -240,9 +299,6 @@ class Scene:
             if self.world.held[side] == index:
                 return side
         return None
-
-    def base_pose(self):
-        return self.robot.base_pose
 
     def tension(self, side: str) -> tuple[float, np.ndarray] | None:
         """Stretch of the rope the hand pulls on, and the pull direction (unit), or None when the hand is open.
@@ -265,7 +321,7 @@ class Scene:
             j += step
         j = min(max(j, 0), n - 1)
         lo, hi = sorted((v, j))
-        stretch = float(np.max(np.linalg.norm(np.diff(p[lo:hi + 1], axis=0), axis=1))) / self.world.spec.spacing
+        stretch = float(np.max(np.linalg.norm(np.diff(p[lo:hi + 1], axis=0), axis=1))) / self.world.spacing
         d = self.world.hand(side) - p[u]
         return stretch, d / max(float(np.linalg.norm(d)), 1e-12)
 
@@ -280,6 +336,26 @@ class Scene:
         along = float(step @ t[1])
         return target - along * t[1] if along > 0 else target
 
+    def above_table(self, point: np.ndarray) -> np.ndarray:
+        """``point`` with its height raised to the table top plus the rope's radius where it is over the table."""
+        w = self.world.spec
+        cx, cy = w.table_center
+        over = math.hypot(point[0] - cx, point[1] - cy) < w.table_radius + w.hand_radius
+        floor = w.table_height + self.world.rope_spec.radius
+        if over and point[2] < floor:
+            point = point.copy()
+            point[2] = floor
+        return point
+
+    def _keep_off_table(self, xy: np.ndarray) -> np.ndarray:
+        cx, cy = self.world.spec.table_center
+        d = xy - (cx, cy)
+        r = float(np.linalg.norm(d))
+        if r >= self.spec.base_clearance:
+            return xy
+        direction = d / r if r > 1e-9 else np.array([-1.0, 0.0])
+        return np.array([cx, cy]) + self.spec.base_clearance * direction
+
     # ----------------------------------------------------------- the tick
     def advance(self) -> None:
         """Apply this tick's references and step the physics (see module docs)."""
@@ -287,40 +363,38 @@ class Scene:
 
         spec = self.spec
         dt = spec.control_dt
-        # base toward its reference (bounded)
         pose = self.robot.base_pose
         cur = np.array([pose.x, pose.y, pose.yaw])
         delta = self.base_ref - cur
         delta[2] = (delta[2] + math.pi) % (2 * math.pi) - math.pi
-        lin = np.linalg.norm(delta[:2])
+        lin = float(np.linalg.norm(delta[:2]))
         lim = spec.base_speed * dt
         if lin > lim:
             delta[:2] *= lim / lin
         delta[2] = float(np.clip(delta[2], -spec.turn_speed * dt, spec.turn_speed * dt))
         self.yaw_rate_max = max(self.yaw_rate_max, abs(float(delta[2])) / dt)
         new = cur + delta
+        new[:2] = self._keep_off_table(new[:2])
         self.robot.base_pose = BasePose(float(new[0]), float(new[1]), float(new[2]))
         for side in HANDS:
             hand = self.world.hand(side)
             step = self.refs[side] - hand
             norm = float(np.linalg.norm(step))
             target = hand + step * min(1.0, spec.hand_speed * dt / norm) if norm > 1e-12 else hand
-            target = self.yield_to_tension(side, hand, target)
+            target = self.above_table(self.yield_to_tension(side, hand, target))
             result = self.robot.solve_ik(side, target, self.q)
             self.q = result.q
             placed = self.robot.hand_position(side, self.q)
             self.ik_error_max = max(self.ik_error_max, float(np.linalg.norm(placed - target)))
-            self.world.set_hand(side, placed)
-        self.world.set_ring(self.ring_provider(self.tick).vertices)
+            self.world.set_hand(side, placed, float(new[2]))
+        ring_now = self.ring_provider(self.tick).vertices
+        self.world.set_ring(ring_now)
         for hook in self.hooks:
             hook(self)
         self.world.step(max(1, int(round(dt / self.world.spec.timestep))))
         self.tick += 1
         self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
-        rope_now = self.world.rope()
-        self.self_distance_min = min(self.self_distance_min, rope_self_distance(rope_now))
-        self.ring_distance_min = min(self.ring_distance_min,
-                                     polyline_distance(rope_now, self.ring_provider(self.tick).vertices, closed_b=True))
+        self._measure(ring_now)
         if self.tick % self.record_every == 0:
             self.times.append(self.time)
             self.joints.append(self.q.copy())
@@ -330,3 +404,25 @@ class Scene:
             self.base_log.append((p.x, p.y, p.yaw))
         if self.tick % self.rope_every == 0:
             self.rope_log.append(self.world.rope())
+
+    def _measure(self, ring: np.ndarray) -> None:
+        rope = self.world.data.flexvert_xpos
+        c = self.clearances
+        d = rope_self_distance(rope)
+        if d < c.self_distance:
+            c.self_distance, c.self_distance_time = d, self.time
+        c.ring = min(c.ring, polyline_distance(rope, ring, closed_b=True))
+        w = self.world.spec
+        cx, cy = w.table_center
+        over = np.hypot(rope[:, 0] - cx, rope[:, 1] - cy) < w.table_radius
+        if np.any(over):
+            c.table = min(c.table, float(np.min(rope[over, 2])) - w.table_height)
+        post = np.stack(self.world.stand)
+        c.stand = min(c.stand, polyline_distance(rope, post))
+        spheres = self.world.hand_spheres()
+        for k, side in enumerate(HANDS):
+            v = self.world.held[side]
+            parts = [rope] if v is None else [rope[:max(v - 2, 0)], rope[v + 3:]]
+            for part in parts:
+                if len(part) >= 2:
+                    c.hands = min(c.hands, float(point_polyline_distance(spheres[k:k + 1], part)[0]))

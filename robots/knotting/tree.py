@@ -1,44 +1,39 @@
-"""The behaviour tree (py_trees) of the paper's Fig. 8, built from a recipe.
+"""The behaviour tree (py_trees) of the paper's Fig. 8, built from a recipe, with its fallbacks.
 
     Parallel "knot" (succeeds when the steps succeed)
-      1 approach loop                      (kept RUNNING throughout)
+      1 approach loop                          (kept RUNNING throughout)
       Sequence* "steps"
-        Retry "2-3, re-grasp on drop"      (fallback: a drop in 3 restarts at 2)
-          Sequence* [2 grasp Rf, 3 insertion through the ring]
+        Recover "2-3" (re-grasp after a drop)  Sequence* [2 grasp Rf, Recover (retry a missed insertion)
+                                                          Sequence* [retrace, 3 insert Rf through the ring]]
         Sequence* "4" [grasp Rf, release Rf]
-        5 grasp R0
-        Selector* "6" [6.1 turn base, 6.2 twist rope]      (once per 6 in the recipe)
-        Sequence* "7" [fixture holds the crossing, insertion through the rope loop]
+        5 grasp R0 (lifted up through the ring)
+        Sequence* "6" [Selector* [6.1 turn base, 6.2 twist rope], fixture holds the crossing]  (first 6)
+        Selector* "6" [6.1 turn base, 6.2 twist rope]                                         (each further 6)
+        Sequence* "7" [(fixture also holds the twists), Recover (retry a miss) Sequence* [retrace, insertion]]
         8 release Rf
         Sequence* "9" [grasp R0, release R0]
-        10 grasp Rf
+        Sequence* "10" [grasp Rf, Recover (re-tighten a loose knot) Sequence* [re-grasp nearer, tighten]]
 
-Star = memory (resume at the running child).
+Star = memory (resume at the running child). Every number the steps use is
+in the recipe's :class:`~.recipes.Tuning` or the scene's
+:class:`~.scene.SceneSpec` (with units), nothing inline.
 
 How the knots come about (all from the simulated rope; nothing scripts its
-vertices): the rope lies as a lasso (legs through the ring to a neck, a
-horizontal eye beside it, see :class:`~.scene.SceneSpec`). Each step 6 turns
-the base by pi about the vertical through the neck (6.1, rate limited): the
-first turn crosses the legs at the neck, closing the eye into the rope's own
-loop, each further turn adds a half twist of the legs. Step 7 passes R0
-through that loop with the field controller (target: the sub-chain between
-the crossing's vertices, at its current positions every tick), from above
-after an odd number of turns and from below after an even one (going round
-the loop's rim first): the clasp plus n half twists make the twist knots
-3_1 (n=1), 4_1 (n=2), 5_2 (n=3). 7_3 makes a second pass after three turns
-(7 8 9 again): R0 goes round the loop's rim (on the side away from the robot,
-where the arm reaches) and through the loop the same way again, so it wraps the
-loop twice (the clasp's two crossings become four: Conway 3 4, i.e. 7_3). The
-wrap needs slack, so 7_3's recipe lays the rope with a longer R0 leg
-(``SceneSpec.r0_extra``).
-
-Fixture (the helper's hand of the paper's NAO trefoil): at the start of
-step 7 it pinches the crossing (both strands, one vertex either side) and,
-for more than one turn, every place where the two legs outside the loop
-touch (the twists, which a released end would otherwise unwind); it holds
-them where they are until the end of the run. A second step 7 (7_3) keeps
-exactly that hold (the crossing and the twists; it does not pinch the first
-wrap, whose tail must slide).
+vertices): both legs hang from the hands through the ring in a U (steps 3 and
+5). The first step 6 turns the base by pi about the vertical through the
+ring's centre: the legs cross below the ring and the bottom of the U hangs
+from that crossing as the rope's own loop; the fixture (the helper of the
+paper's NAO trefoil) pinches the crossing so further turns twist the legs
+above it instead of eating the loop. Step 7 passes R0 through the hanging
+loop with the field controller (target: the sub-chain between the crossing's
+vertices, at its current positions every tick), from the robot's side after
+an odd number of turns and from the far side after an even one (going round
+the loop's rim first): the clasp plus n half twists make the twist knots 3_1
+(n=1), 4_1 (n=2), 5_2 (n=3). 7_3 makes a second pass after three turns
+(7 8 9 again): R0 goes round the loop's rim and through it the same way once
+more, so it wraps the loop twice. Step 10 lets the fixture go and draws both
+ends apart until the cord's tension at both hands reaches the tuning's
+``tension``.
 """
 
 from __future__ import annotations
@@ -47,85 +42,37 @@ from collections.abc import Callable
 
 import numpy as np
 import py_trees
-from py_trees.common import Status
 
 from field import InsertionParams
 
-from .actions import OTHER, Action, ApproachLoop, Grasp, Insertion, Release, StepRecord, TurnBase, Twist, rope_crossing
+from .actions import (
+    OTHER,
+    After,
+    ApproachLoop,
+    FaceLoop,
+    Grasp,
+    HoldCrossing,
+    Insertion,
+    Recover,
+    Release,
+    Retrace,
+    Tighten,
+    TurnBase,
+    Twist,
+    fixed_point,
+    plan_pass,
+)
+from .events import Condition, EventLog, Fallback, Target
 from .recipes import Recipe
-from .scene import Scene
+from .scene import KnotScene
 
 
-class FreeArm(Action):
-    """Helper: resolve "the free hand" when the step starts (no physics)."""
-
-
-class HoldCrossing(Action):
-    """Fixture (the helper's hand of the paper's NAO trefoil): pinch the rope loop's crossing.
-
-    The crossing is found from the rope's shape (:func:`rope_crossing`); the
-    fixture holds both strands there (``span`` vertices either side of each
-    crossing vertex, where they are now), so the rope's own loop stays open
-    like a second ring while R0 is passed through it. The crossing's vertex
-    pair is kept in ``scene.loop_pair``: the insertion's target loop is the
-    sub-chain between them, at its current vertex positions every tick.
-    With ``keep`` (a further pass) and a hold already in place, the fixture
-    keeps holding exactly what it holds.
-    """
-
-    action = "fixture holds crossing"
-
-    def __init__(self, name, scene, step, arm, log, span: int = 1, twists: bool = True, gap: int = 3,
-                 keep: bool = False, **kw) -> None:
-        super().__init__(name, scene, step, arm, log, **kw)
-        self.span, self.twists, self.gap, self.keep = span, twists, gap, keep
-
-    def run(self) -> Status:
-        world = self.scene.world
-        if self.keep and world.clamped and self.scene.loop_pair is not None:
-            self.condition = f"crossing {self.scene.loop_pair[0]}-{self.scene.loop_pair[1]} held"
-            return Status.SUCCESS
-        pair = rope_crossing(world.rope())
-        if pair is None:
-            self.condition = "no rope loop"
-            return Status.FAILURE
-        n = world.spec.vertices
-        held = {min(max(v + k, 0), n - 1) for v in pair for k in range(-self.span, self.span + 1)}
-        if self.twists:  # also the legs' twists: where the two strands outside the loop touch
-            p = world.rope()
-            d = np.linalg.norm(p[:, None] - p[None], axis=2)
-            touch = 1.5 * 2 * world.spec.radius
-            for i in range(pair[0] - self.gap):
-                for j in range(pair[1] + 1 + self.gap, n):
-                    if d[i, j] < touch:
-                        held.update((i, j))
-        world.clamp(sorted(held))
-        self.scene.loop_pair = pair
-        self.condition = f"crossing {pair[0]}-{pair[1]} held"
-        return Status.SUCCESS
-
-
-class Dynamic(py_trees.behaviour.Behaviour):
-    """Wraps an action whose arm is chosen when it starts (``chooser(scene) -> side``)."""
-
-    def __init__(self, action: Action, chooser: Callable[[Scene], str]) -> None:
-        super().__init__(action.name)
-        self.inner, self.chooser = action, chooser
-
-    def initialise(self) -> None:
-        self.inner.arm = self.chooser(self.inner.scene)
-        self.inner.initialise()
-
-    def update(self) -> Status:
-        return self.inner.update()
-
-
-def holder_of(end: str, fallback: str) -> Callable[[Scene], str]:
+def holder_of(end: str, fallback: str) -> Callable[[KnotScene], str]:
     return lambda scene: scene.holder(end) or fallback
 
 
-def free_arm(fallback: str) -> Callable[[Scene], str]:
-    def choose(scene: Scene) -> str:
+def free_arm(fallback: str) -> Callable[[KnotScene], str]:
+    def choose(scene: KnotScene) -> str:
         for side in ("left", "right"):
             if scene.world.held[side] is None:
                 return side
@@ -133,21 +80,50 @@ def free_arm(fallback: str) -> Callable[[Scene], str]:
     return choose
 
 
-def build_tree(recipe: Recipe, scene: Scene, log: list[StepRecord], turn_base: bool = True,
-               retries: int = 3) -> py_trees.behaviour.Behaviour:
-    """The recipe's behaviour tree (see the module docs). ``turn_base`` enables 6.1."""
+def above_ring(scene: KnotScene, side: str) -> np.ndarray:
+    """Above the ring's centre as it is now, a little toward ``side``'s hold (a lifted end goes through here)."""
+    ring = scene.ring().plane()
+    x = scene.spec.above_ring(side)
+    return ring.centroid + (np.asarray(x) - np.asarray(scene.spec.ring_center))
+
+
+def below_ring(scene: KnotScene, side: str) -> np.ndarray:
+    """Just below the ring's centre: a hand going down through the ring passes here."""
+    ring = scene.ring().plane()
+    return ring.centroid - (0.0, 0.0, scene.spec.lift_clearance)
+
+
+def _sequence(name: str, *children) -> py_trees.composites.Sequence:
+    return py_trees.composites.Sequence(name, memory=True, children=list(children))
+
+
+def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool = True,
+               nudge: dict[str, Callable] | None = None, pull_limit: Callable[[], float] | None = None
+               ) -> py_trees.behaviour.Behaviour:
+    """The recipe's behaviour tree (see the module docs). ``turn_base`` enables 6.1.
+
+    ``nudge`` (step -> function of the insertion) and ``pull_limit`` are the
+    forced faults of :func:`~.runner.tie` (a disturbance pushing a hand off its
+    path; a tightening cut short).
+    """
+    tune = recipe.tuning
+    spec = scene.spec
+    nudge = nudge or {}
     approach = ApproachLoop("1 approach loop", scene, "1", "base", log)
     steps: list[py_trees.behaviour.Behaviour] = []
-    spec = scene.spec
-    hold_r, hold_l = spec.hold("right"), spec.hold("left")
-    count = {}
-    # R0 enters the (horizontal) rope loop from above after an odd number of turns, from below after
-    # an even one (each half turn of the base swaps which side of the loop the clasp must come from)
-    entry = tuple(float(c) * (1.0 if recipe.twists % 2 else -1.0) for c in spec.loop_entry)
+    count: dict[int, int] = {}
+    plan: dict[str, object] = {}  # the pass direction planned at the first step 7
+    hold_l = fixed_point(spec.hold("left"))
+    hold_r = fixed_point(spec.hold("right"))
 
     def label(step: int) -> str:
         count[step] = count.get(step, 0) + 1
         return f"{step}" if count[step] == 1 else f"{step}#{count[step]}"
+
+    def insertion_with_retry(name: str, insertion: Insertion) -> Recover:
+        retrace = Retrace(f"{name} retrace", scene, insertion.step, insertion.arm, log, insertion)
+        return Recover(f"{name} (retry if missed)", _sequence(f"{name} attempt", retrace, insertion), log, scene,
+                       Fallback.RETRY_INSERTION, {Condition.MISSED_LOOP}, tune.insertion_retries)
 
     for step in recipe.steps:
         if step == 1:
@@ -155,71 +131,118 @@ def build_tree(recipe: Recipe, scene: Scene, log: list[StepRecord], turn_base: b
         name = label(step)
         if step == 2:
             grasp = Grasp(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf")
-            insert = Insertion("3 insert Rf through ring", scene, "3", "right", log, end="Rf", target="ring")
-            pair = py_trees.composites.Sequence("2,3", memory=True, children=[grasp, insert])
-            steps.append(py_trees.decorators.Retry("2-3 re-grasp on drop", pair, retries))
+            insert = Insertion("3 insert Rf through ring", scene, "3", "right", log, end="Rf", target=Target.RING,
+                               hysteresis=tune.ring_hysteresis, nudge=nudge.get("3"))
+            steps.append(Recover("2-3 (re-grasp if dropped)", _sequence("2,3", grasp, insertion_with_retry("3", insert)),
+                                 log, scene, Fallback.REGRASP, {Condition.ROPE_DROPPED}, tune.regrasps))
         elif step == 3:
             continue  # inside the 2-3 fallback
         elif step == 4:
-            steps.append(py_trees.composites.Sequence("4 hand-over Rf", memory=True, children=[
-                Grasp(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=hold_l),
-                Release(f"{name} release Rf (arm 2)", scene, "4", "right", log, away=(0.0, -0.03, 0.0))]))
+            steps.append(_sequence(
+                "4 hand-over Rf",
+                Grasp(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=(hold_l,)),
+                Release(f"{name} release Rf (arm 2)", scene, "4", "right", log, away=tune.backoff_4)))
         elif step == 5:
-            steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0", lift=hold_r))
+            steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0",
+                               via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r)))
         elif step == 6:
-            steps.append(py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
+            build = py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
                 TurnBase(f"{name}.1 turn base", scene, "6.1", "base", log, approach=approach,
                          enabled=lambda: turn_base, sign=spec.turn_sign),
-                Twist(f"{name}.2 twist rope", scene, "6.2", "both", log)]))
+                Twist(f"{name}.2 twist rope", scene, "6.2", "both", log)])
+            if count[6] == 1:
+                steps.append(_sequence(f"{name} loop and crossing", build,
+                                       HoldCrossing(f"{name} fixture holds crossing", scene, "6", "fixture", log)))
+            else:
+                steps.append(build)
         elif step == 7:
             again = count[7] > 1
-            # a further pass wraps R0 once more round the loop's rim, the same way through: the fixture keeps
-            # what it holds (the crossing and the twists of the first pass), R0 goes round the rim on the side
-            # away from the robot (where the arm reaches), yielding to the rope's tension until it is on the
-            # entry side, then follows the field at 0.4 of the speed (the tail slides round the first wrap)
-            fast = spec.hand_speed * spec.control_dt
-            steps.append(py_trees.composites.Sequence(f"{name} pass R0", memory=True, children=[
-                HoldCrossing(f"{name} fixture", scene, "7", "fixture", log, twists=recipe.twists > 1, gap=0,
-                             keep=again),
-                Dynamic(Insertion(f"{name} insert R0 through rope loop", scene, "7", "left", log, end="R0",
-                                  target="rope", entry=entry, approach=0.03 if again else 0.035, hysteresis=0.25,
-                                  rim=0.015 if again else 0.02, rim_side="away" if again else "hand",
-                                  rigid_staging=not again,
-                                  params=InsertionParams(1.0, 1.0, 0.4 * fast) if again else None,
-                                  reach=(0.14, 0.03), base=approach),
-                        holder_of("R0", "left"))]))
+            target = recipe.stage(count[7] - 1)
+
+            def entry_of(scene, memo=plan, target=target):
+                if "entry" not in memo:  # planned once, at the first pass: later passes go through the same way
+                    memo["entry"] = plan_pass(scene, target)
+                return memo["entry"]
+
+            gamma = spec.hand_speed * spec.control_dt
+            insert = Insertion(
+                f"{name} insert R0 through rope loop", scene, "7", "right", log, end="R0", target=Target.ROPE,
+                entry=entry_of, via=(above_ring, below_ring) if not again else (),
+                descend=0.0 if again else tune.descend,
+                approach=tune.rope_approach_again if again else tune.rope_approach, hysteresis=tune.rope_hysteresis,
+                rim=tune.rim_again if again else tune.rim, rim_side="away" if again else "hand",
+                rigid_staging=not again, params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
+                reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"),
+                nudge=nudge.get(name))
+            children = []
+            if recipe.twists > 1 and not again:
+                children.append(HoldCrossing(f"{name} fixture holds twists", scene, "7", "fixture", log, keep=True,
+                                             twists=True, gap=tune.twist_gap))
+            if not again:
+                children.append(FaceLoop(f"{name} face the loop", scene, "7", "base", log, entry=entry_of,
+                                         side=holder_of("R0", "right"), approach=approach,
+                                         enabled=lambda: turn_base))
+            children.append(insertion_with_retry(name, insert))
+            steps.append(_sequence(f"{name} pass R0", *children))
         elif step == 8:
-            steps.append(Dynamic(Release(f"{name} release Rf", scene, "8", "right", log, away=(0, 0, 0.02)),
-                                 holder_of("Rf", "right")))
+            steps.append(Release(f"{name} release Rf", scene, "8", "left", log, away=(0.0, 0.0, tune.backoff_up),
+                                 choose=holder_of("Rf", "left")))
         elif step == 9:
-            inserter = {}
+            inserter: dict[str, str] = {}
 
             def choose_grasp(scene, memo=inserter):
-                memo["from"] = scene.holder("R0") or "left"
+                memo["from"] = scene.holder("R0") or "right"
                 return OTHER[memo["from"]]
 
-            steps.append(py_trees.composites.Sequence(f"{name} hand-over R0", memory=True, children=[
-                Dynamic(Grasp(f"{name} grasp R0", scene, "9", "right", log, target="R0", tolerance=0.005,
-                              reach=(0.14, 0.03), base=approach, detour=True, soft=True),
-                        choose_grasp),
-                Dynamic(Release(f"{name} release R0", scene, "9", "left", log, away=(0, 0, 0.02)),
-                        lambda scene, memo=inserter: memo["from"])]))
+            steps.append(_sequence(
+                f"{name} hand-over R0",
+                Grasp(f"{name} grasp R0", scene, "9", "left", log, target="R0", inset=tune.handover_inset,
+                      reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp),
+                Release(f"{name} release R0", scene, "9", "right", log, away=(0.0, 0.0, tune.backoff_up),
+                        choose=lambda scene, memo=inserter: memo["from"])))
         elif step == 10:
-            steps.append(Dynamic(Grasp(f"{name} grasp Rf", scene, "10", "left", log, target="Rf", tolerance=0.005,
-                                       reach=(0.14, 0.03), base=approach, detour=True, pull=0.03, soft=True),
-                                 free_arm("left")))
+            regrip = _sequence(
+                f"{name} re-grasp nearer",
+                Release(f"{name} release Rf to re-grasp", scene, "10", "right", log, choose=holder_of("Rf", "right")),
+                Grasp(f"{name} re-grasp Rf nearer", scene, "10", "right", log, target="Rf", inset=tune.grasp_inset,
+                      reach=tune.reach, base=approach, choose=free_arm("right")),
+                Release(f"{name} release R0 to re-grasp", scene, "10", "left", log, choose=holder_of("R0", "left")),
+                Grasp(f"{name} re-grasp R0 nearer", scene, "10", "left", log, target="R0", inset=tune.grasp_inset,
+                      reach=tune.reach, base=approach, choose=free_arm("left")))
+            tighten = Tighten(f"{name} tighten", scene, "10", "both", log, tension=tune.tension,
+                              speed=tune.pull_speed, limit=pull_limit or tune.pull_limit, timeout=30.0)
+            retry = py_trees.composites.Selector(f"{name} loose?", memory=True, children=[
+                After(f"{name} not loose", log, {Condition.LOOSE}), regrip])
+            steps.append(_sequence(
+                f"{name} grasp Rf, tighten",
+                Grasp(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", reach=tune.reach, base=approach,
+                      detour=True, choose=free_arm("right")),
+                Recover(f"{name} (re-tighten if loose)", _sequence(f"{name} pull", retry, tighten), log, scene,
+                        Fallback.RETIGHTEN, {Condition.LOOSE}, tune.retightens)))
         else:
             raise ValueError(f"unknown step {step} in recipe {recipe.knot}")
     sequence = py_trees.composites.Sequence("steps", memory=True, children=steps)
-    root = py_trees.composites.Parallel(
+    return py_trees.composites.Parallel(
         "knot " + recipe.knot, policy=py_trees.common.ParallelPolicy.SuccessOnSelected([sequence]),
         children=[approach, sequence])
-    return root
 
 
 def render(root: py_trees.behaviour.Behaviour) -> str:
     """The tree as text (with current statuses)."""
     return py_trees.display.unicode_tree(root, show_status=True)
+
+
+def structure(root: py_trees.behaviour.Behaviour) -> list[tuple[int, str]]:
+    """``(depth, name)`` of every node, in display order (the typed form of :func:`render`)."""
+    out: list[tuple[int, str]] = []
+
+    def walk(node, depth):
+        out.append((depth, node.name))
+        for child in node.children:
+            walk(child, depth + 1)
+
+    walk(root, 0)
+    return out
 
 
 def statuses(root: py_trees.behaviour.Behaviour) -> dict[str, str]:
