@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import py_trees
@@ -132,17 +133,32 @@ def reposition_base(scene: KnotScene, side: str, point: np.ndarray, reach: tuple
                     approach: ApproachLoop | None = None, ride: bool = False) -> np.ndarray | None:
     """Send the base (rate limited) where ``point`` sits at torso (``reach[0]``, +-``reach[1]``) for ``side``.
 
-    The yaw is kept. With ``ride``, returns the other hand's torso-frame
-    position when it holds the rope (the caller keeps it there, so it rides
-    along with the base), else None. Step 1 (``approach``) keeps the new pose
-    relative to the ring.
+    NAO walks round the table for it: of the headings within +-180 degrees of
+    the current one (5 degree steps) the nearest whose pose keeps the torso at
+    least ``base_clearance`` from the table's centre is taken. With ``ride``,
+    returns the other hand's torso-frame position when it holds the rope (the
+    caller keeps it there, so it rides along with the base), else None (the
+    other hand keeps its place in the world as far as its arm reaches). Step 1
+    (``approach``) keeps the new pose relative to the ring.
     """
     robot = scene.robot
     pose = robot.base_pose
     local = np.array([reach[0], (-1.0 if side == "right" else 1.0) * reach[1]])
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    xy = np.asarray(point, float)[:2] - np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
-    scene.base_ref = np.array([float(xy[0]), float(xy[1]), float(pose.yaw)])
+    centre = np.asarray(scene.world.spec.table_center, float)
+    target = np.asarray(point, float)[:2]
+    chosen = None
+    for k in sorted(range(-36, 37), key=abs):
+        yaw = pose.yaw + math.radians(5.0 * k)
+        c, s = math.cos(yaw), math.sin(yaw)
+        xy = target - np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+        if np.linalg.norm(xy - centre) >= scene.spec.base_clearance - 1e-9:
+            chosen = (xy, yaw)
+            break
+    if chosen is None:
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        chosen = (target - np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]]), pose.yaw)
+    xy, yaw = chosen
+    scene.base_ref = np.array([float(xy[0]), float(xy[1]), float(yaw)])
     if approach is not None:
         approach.shift(xy - scene.ring().centroid[:2])
     other = OTHER[side]
@@ -189,7 +205,8 @@ class Grasp(Action):
     """Move ``side``'s hand to a rope vertex and close on it; then carry it along ``lift`` waypoints.
 
     ``target`` is the rope end ("R0" / "Rf"); ``inset`` vertices in from that
-    end (a re-grasp nearer the knot). ``via`` waypoints are visited first
+    end (a re-grasp nearer the knot); with ``within`` the first of the next
+    ``within`` vertices toward the knot that the arm reaches where it stands. ``via`` waypoints are visited first
     (e.g. above the ring's centre, so the hand goes down through the ring, never
     through its tube). With ``reach`` the base moves (rate limited) when the
     vertex is out of the arm's reach, and again whenever the hand stops getting
@@ -202,7 +219,8 @@ class Grasp(Action):
     def __init__(self, name, scene, step, arm, log, target: str = "Rf", inset: int = 0,
                  via: Sequence[Waypoint] = (), lift: Sequence[Waypoint] = (), reach: tuple[float, float] | None = None,
                  base: ApproachLoop | None = None, detour: bool = False, clearance: float = 0.015,
-                 clearance_out: float = 0.04, restall: float = 0.5, ride: bool = True, **kw) -> None:
+                 clearance_out: float = 0.04, restall: float = 0.5, ride: bool = True, within: int = 0,
+                 vertex_of: Callable[[KnotScene], int | None] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.target, self.inset = target, inset
         self.via_points, self.lift_points = tuple(via), tuple(lift)
@@ -210,15 +228,47 @@ class Grasp(Action):
         self.detour, self.clearance, self.clearance_out = detour, clearance, clearance_out
         self.restall = restall
         self.ride = ride  # when the base moves, the other hand keeps its place in the torso frame (else the world)
+        self.within = within
+        self.vertex_of = vertex_of  # picks the vertex when the step starts (e.g. next to the knot); None: the end
 
     def end_of_rope(self) -> str | None:
         return self.target
 
     def vertex(self) -> int:
+        return self.chosen
+
+    def _choose_vertex(self) -> int:
+        if self.vertex_of is not None:
+            chosen = self.vertex_of(self.scene)
+            if chosen is not None:
+                return int(chosen)
+        return self._end_vertex()
+
+    def _end_vertex(self) -> int:
+        """The end's vertex (``inset`` in from it); with ``within`` > 0, of that vertex and the next ``within``
+        ones toward the knot the first the arm reaches (IK within the grasp tolerance), else the nearest."""
         index = self.scene.end_index(self.target)
-        return index + self.inset if index == 0 else index - self.inset
+        inward = 1 if index == 0 else -1
+        first = index + inward * self.inset
+        if self.within <= 0:
+            return first
+        robot, rope, side = self.scene.robot, self.scene.world.rope(), self.arm
+        held = {v for v in self.scene.world.held.values() if v is not None} | set(self.scene.world.clamped)
+        best, best_gap = first, float("inf")
+        for k in range(self.within + 1):
+            v = first + inward * k
+            if not 0 <= v < len(rope) or v in held:
+                break
+            gap = float(np.linalg.norm(robot.hand_position(side, robot.solve_ik(side, rope[v], self.scene.q).q)
+                                       - rope[v]))
+            if gap <= 0.5 * self.scene.world.spec.grasp_tolerance:
+                return v
+            if gap < best_gap:
+                best, best_gap = v, gap
+        return best
 
     def start(self) -> None:
+        self.chosen = self._choose_vertex()
         self.closed = False
         self.route: list[np.ndarray] = []
         self.carry: list[np.ndarray] = []
@@ -334,6 +384,36 @@ class Release(Action):
         # backed off: there, or as far as the arm gets
         if gap < 0.003 or self.stall.update(gap, self.dt):
             return self.finish(Status.SUCCESS, Condition.BACKED_OFF)
+        return Status.RUNNING
+
+
+class Carry(Action):
+    """Move ``side``'s hand (holding the rope) through ``via`` waypoints (each reached, or as near as the arm
+    gets). Used to take Rf down out of the ring before step 8 lets it go."""
+
+    action = "carry"
+
+    def __init__(self, name, scene, step, arm, log, via: Sequence[Waypoint] = (), end: str = "Rf", **kw) -> None:
+        super().__init__(name, scene, step, arm, log, **kw)
+        self.via_points, self.end = tuple(via), end
+
+    def end_of_rope(self) -> str | None:
+        return self.end
+
+    def start(self) -> None:
+        self.route = [w(self.scene, self.arm) for w in self.via_points]
+        self.stall = Stall(0.3, 5e-4)
+
+    def run(self) -> Status:
+        if self.scene.holder(self.end) != self.arm:
+            return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
+        if not self.route:
+            return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE)
+        self.scene.refs[self.arm] = self.route[0]
+        gap = float(np.linalg.norm(self.scene.hand(self.arm) - self.route[0]))
+        if gap < 0.004 or self.stall.update(gap, self.dt):
+            self.route.pop(0)
+            self.stall.reset()
         return Status.RUNNING
 
 
@@ -453,6 +533,17 @@ class FaceLoop(TurnBase):
         return math.remainder(psi - scene.robot.base_pose.yaw, math.tau)
 
 
+def knot_core(points: np.ndarray, diameter: float, gap: int = 3) -> tuple[int, int] | None:
+    """The knot's extent along the rope: the first and last vertex touching a part of the rope at least
+    ``gap`` vertices away (closer than 1.5 ``diameter``), or None when the rope touches itself nowhere."""
+    p = np.asarray(points, float)
+    d = np.linalg.norm(p[:, None] - p[None], axis=2)
+    i, j = np.nonzero(np.triu(d < 1.5 * diameter, k=gap + 1))
+    if not len(i):
+        return None
+    return int(min(i.min(), j.min())), int(max(i.max(), j.max()))
+
+
 def rope_crossing(points: np.ndarray, gap: float = 0.02, min_vertices: int = 6) -> tuple[int, int] | None:
     """The rope's own crossing: vertex pair (i, j) closing its loop, or None.
 
@@ -489,15 +580,34 @@ def rope_loop(points: np.ndarray, pair: tuple[int, int] | None = None, gap: floa
         return None
 
 
-def plan_pass(scene: KnotScene, knot: str, closures: int = 60) -> np.ndarray | None:
-    """Which way R0 must pass through the rope's own loop to make ``knot``: the entry normal (unit), or None.
+@dataclass(frozen=True)
+class PassPlan:
+    """How R0 goes through the rope's own loop: the way down to it and the side it enters from.
 
-    A topological look-ahead on the rope as it is: for each side of the loop
-    (held by the fixture, ``scene.loop_pair``) R0's leg down to the fixture's
-    top-most vertex on its side is replaced by a path from far away beyond the
-    loop, through the loop's centroid, to a point on that side and up to that
-    vertex; Rf is continued far upward. The side whose curve random closures
-    type as ``knot`` wins (None when neither or both do).
+    Attributes:
+        route: Waypoints [m] the hand goes through on its way down to the loop.
+        entry: Unit normal of the loop on the side the hand enters from (the field phase starts
+            ``approach`` off the loop's centroid along it).
+        knot: The knot the look-ahead predicts.
+    """
+
+    route: tuple[np.ndarray, ...]
+    entry: np.ndarray
+    knot: str
+
+
+def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]], descend: float = 0.0,
+              approach: float = 0.035, closures: int = 60) -> PassPlan | None:
+    """Which way down and which side R0 must take through the rope's own loop to make ``knot``, or None.
+
+    A topological look-ahead on the rope as it is (the robot sees the rope;
+    nothing is scripted): for each candidate way down (``routes``, tried in
+    order) and each side of the loop (closed by ``scene.loop_pair``), the
+    curve is the rope with R0 continued along that way, ``descend`` [m] above
+    the start point ``approach`` [m] off the loop on that side, the start
+    point, through the loop's centroid and on far away, and Rf continued far
+    upward. The first (route, side) whose curve random closures type as
+    ``knot`` is the plan.
     """
     from .identify import identify_open
 
@@ -510,15 +620,22 @@ def plan_pass(scene: KnotScene, knot: str, closures: int = 60) -> np.ndarray | N
         return None
     plane = loop.plane()
     c, n = plane.centroid, plane.normal
-    k0 = min(scene.world.clamped) if scene.world.clamped else pair[0]
     up = np.array([0.0, 0.0, 1.0])
-    winners = []
-    for sign in (1.0, -1.0):
-        d = sign * n
-        curve = np.vstack([c - 0.6 * d, c - 0.05 * d, c + 0.05 * d, rope[k0:], rope[-1] + 0.6 * up])
-        if identify_open(curve, tries=closures, seed=1).name == knot:
-            winners.append(d)
-    return winners[0] if len(winners) == 1 else None
+    for route in routes:
+        for sign in (1.0, -1.0):
+            d = sign * n
+            start = c + approach * d
+            way = [c - 0.6 * d, c - approach * d, start, start + descend * up, *reversed(list(route))]
+            curve = np.vstack([np.array(way), rope, rope[-1] + 0.6 * up])
+            found = identify_open(curve, tries=closures, seed=1)
+            if _DEBUG_PLAN:
+                print("plan", knot, len(route), sign, found.name, round(found.certainty, 2))
+            if found.name == knot:
+                return PassPlan(tuple(np.asarray(p, float) for p in route), d, knot)
+    return None
+
+
+_DEBUG_PLAN = bool(__import__("os").environ.get("DBG_PLAN"))
 
 
 class HoldCrossing(Action):
@@ -603,7 +720,7 @@ class Insertion(Action):
                  params: InsertionParams | None = None, hysteresis: float = 0.3, standoff: float = 0.03,
                  receiver: bool = True, entry=None, via: Sequence[Waypoint] = (), approach: float = 0.06,
                  reach: tuple[float, float] | None = None, base: ApproachLoop | None = None, rim: float = 0.02,
-                 rim_side: str = "hand", rigid_staging: bool = True, descend: float = 0.0,
+                 rim_side: str = "hand", rigid_staging: bool = True, descend: float = 0.0, draw: float = 0.0,
                  nudge: Callable[[Insertion], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side = reach, base, rim, rim_side
@@ -616,8 +733,9 @@ class Insertion(Action):
         self.entry_of = entry if callable(entry) else None
         self.fixed_entry = None if entry is None or isinstance(entry, str) or callable(entry) else \
             np.asarray(entry, float)
-        self.via_points = tuple(via)
+        self.via_points = via if callable(via) else tuple(via)  # waypoints, or a function (scene, side) -> them
         self.descend = descend
+        self.draw = draw  # [m] drawn on through the loop after the switching condition (a tail to take hold of)
         self.approach = approach
         self.nudge = nudge
         self.failed_path: np.ndarray | None = None
@@ -657,6 +775,7 @@ class Insertion(Action):
         self.stall = Stall(0.3 if not self.rigid_staging else 1.0, 1e-4)
         self.side_of_plane = None
         self.path: list[np.ndarray] = []
+        self.drawing: np.ndarray | None = None
         if self.rigid_staging or self.staged:
             self.scene.rigid.add(self.side)  # the field's path is followed as it is (no yielding to the rope)
 
@@ -714,7 +833,8 @@ class Insertion(Action):
         if self.entry is None:
             self.entry = self._entry_from_robot(loop)
         if self.route is None:
-            self.route = [w(self.scene, self.side) for w in self.via_points]
+            via = self.via_points(self.scene, self.side) if callable(self.via_points) else self.via_points
+            self.route = [w(self.scene, self.side) if callable(w) else np.asarray(w, float) for w in via]
             if self.descend > 0:  # then over to above the start point, on the entry side, and down to it
                 self.route.append(self.start_point(loop) + (0.0, 0.0, self.descend))
         if self.route:
@@ -767,6 +887,12 @@ class Insertion(Action):
         if not self.staged:  # to the entry side of the loop as it is now, then follow the field
             self._stage(loop, x)
             return Status.RUNNING
+        if self.drawing is not None:  # through: draw the end on, straight out of the loop
+            scene.refs[side] = self.drawing
+            gap = float(np.linalg.norm(x - self.drawing))
+            if gap < 0.003 or self.stall.update(gap, self.dt):
+                return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH, f"drawn {100 * self.draw:.0f} cm on")
+            return Status.RUNNING
         if self.orient is None:  # current direction: field at the hand points through the loop away from it
             plane = loop.plane()
             self.orient = 1 if float(np.dot(plane.normal, plane.centroid - x)) > 0 else -1
@@ -778,7 +904,13 @@ class Insertion(Action):
         reference = self.controller.step(x, oriented)
         if reference is None:
             if self.controller.stop_reason is field.StopReason.FIELD_PEAK:
-                return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH)
+                if self.draw <= 0:
+                    return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH)
+                plane = oriented.plane()
+                out = plane.normal if float((x - plane.centroid) @ plane.normal) > 0 else -plane.normal
+                self.drawing = x + self.draw * out
+                self.stall.reset()
+                return Status.RUNNING
             return self.finish(Status.FAILURE, Condition.INSERTION_STOPPED, self.controller.stop_reason.value)
         if self.nudge is not None:
             reference = reference + self.nudge(self)
@@ -829,61 +961,74 @@ class Retrace(Action):
 
 
 class Tighten(Action):
-    """Step 10's end: let the fixture go and draw both ends apart until the knot is tight.
+    """Step 10's end: lift the knot clear of the table, let the fixture go and draw both ends apart.
 
-    Each hand moves away from the knot (the rope's middle between the held
-    ends) horizontally, at ``speed`` [m/s]. Criterion: the cord's tension at
-    each hand (the grasp constraint's force) reaches ``tension`` [N]: the knot
-    has closed on itself and the cord pulls back. When the hands stop getting
-    farther apart (the arms' reach, or the compliant grip yielding) before that,
-    the knot is loose: FAILURE with :attr:`Condition.LOOSE` (the tree re-grasps
-    nearer the knot and pulls again). ``limit`` [m] caps how far each hand
-    pulls (the forced-fault tests use it).
+    First both hands rise to ``lift`` [m] above the knot (the rope between the
+    held ends; the fixture still pinches it), so the knot hangs in the air
+    between them; then the fixture lets go and each hand moves horizontally
+    away from the other at ``speed`` [m/s]. Criterion: the cord's tension at
+    each hand (the grasp constraint's force) reaches ``tension`` [N], i.e. the
+    knot has closed on itself and the cord pulls back. When the hands stop
+    getting farther apart (the arms' reach) before that, or have pulled
+    ``limit`` [m] each, the knot is loose: FAILURE with
+    :attr:`Condition.LOOSE` (the tree re-grasps nearer the knot and pulls again).
     """
 
     action = "tighten"
 
     def __init__(self, name, scene, step, arm, log, tension: float = 1.0, speed: float = 0.04,
-                 limit: Callable[[], float] | float = 0.25, **kw) -> None:
+                 limit: Callable[[], float] | float = 0.25, lift: float = 0.08, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.tension, self.speed, self.limit = tension, speed, limit
+        self.tension, self.speed, self.limit, self.lift = tension, speed, limit, lift
 
     def start(self) -> None:
-        world = self.scene.world
-        if world.clamped:
-            world.clamp([], "released for tightening")
         self.stall = Stall(0.4, 5e-4)
-        self.origin = {s: self.scene.hand(s) for s in ("left", "right")}
         self.peak = 0.0
-        self.scene.rigid.update(("left", "right"))  # the criterion is the force itself, not the grip yielding
+        self.phase = "lift"  # the hands yield to the cord while they lift it against the fixture
+        self.goals: dict[str, np.ndarray] = {}
 
     def cleanup(self) -> None:
         self.scene.rigid.difference_update(("left", "right"))
 
+    def _knot(self) -> np.ndarray:
+        world = self.scene.world
+        lo, hi = sorted(v for v in world.held.values() if v is not None)
+        return world.rope()[lo:hi + 1].mean(axis=0)
+
     def run(self) -> Status:
         scene = self.scene
         world = scene.world
-        if any(world.held[s] is None for s in ("left", "right")):
+        sides = ("left", "right")
+        if any(world.held[s] is None for s in sides):
             return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
-        rope = world.rope()
-        lo, hi = sorted(world.held.values())
-        knot = rope[lo:hi + 1].mean(axis=0)
-        forces = {s: world.grip_force(s) for s in ("left", "right")}
+        if self.phase == "lift":
+            if not self.goals:
+                top = self._knot()[2] + self.lift
+                self.goals = {s: np.r_[scene.hand(s)[:2], max(scene.hand(s)[2], top)] for s in sides}
+            gap = max(float(np.linalg.norm(scene.hand(s) - g)) for s, g in self.goals.items())
+            for s, g in self.goals.items():
+                scene.refs[s] = g
+            if gap < 0.004 or self.stall.update(gap, self.dt):
+                if world.clamped:
+                    world.clamp([], "released for tightening")
+                self.phase, self.origin = "spread", {s: scene.hand(s) for s in sides}
+                self.stall.reset()
+                scene.rigid.update(sides)  # from now the criterion is the force itself, not the grip yielding
+            return Status.RUNNING
+        forces = {s: world.grip_force(s) for s in sides}
         self.peak = max(self.peak, min(forces.values()))
         if all(f >= self.tension for f in forces.values()):
             return self.finish(Status.SUCCESS, Condition.TIGHT, f"{min(forces.values()):.2f} N at the hands")
         limit = self.limit() if callable(self.limit) else self.limit
-        moved = 0.0
-        for s in ("left", "right"):
-            x = scene.hand(s)
-            away = x - knot
-            away[2] = 0.0
-            norm = float(np.linalg.norm(away))
-            away = away / norm if norm > 1e-9 else np.zeros(3)
+        apart = 0.0
+        for s in sides:
+            x, other = scene.hand(s), scene.hand(OTHER[s])
+            away = np.r_[(x - other)[:2], 0.0]
+            away /= max(float(np.linalg.norm(away)), 1e-9)
             travelled = float(np.linalg.norm(x - self.origin[s]))
-            moved += travelled
             scene.refs[s] = x + (self.speed * self.dt * away if travelled < limit else 0.0)
-        if self.stall.update(-moved, self.dt):
+        apart = float(np.linalg.norm(scene.hand("left") - scene.hand("right")))
+        if self.stall.update(-apart, self.dt):
             return self.finish(Status.FAILURE, Condition.LOOSE, f"{self.peak:.2f} N at most")
         return Status.RUNNING
 

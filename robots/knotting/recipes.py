@@ -40,8 +40,15 @@ class Tuning:
         again_speed: Speed of a second pass's field phase, as a fraction of the hand speed [-] (the tail
             slides round the first wrap).
         twist_gap: Vertices beyond the crossing before a touching pair of legs counts as a twist [-].
-        grasp_inset: How many vertices nearer the knot a re-grasp for re-tightening closes on [-].
-        handover_inset: Step 9 takes R0 this many vertices in from its end [-] (nearer the loop, within reach).
+        grasp_inset: A re-grasp for re-tightening closes this many vertices outside the knot's core [-].
+        handover_inset: Step 9 takes R0 this many vertices in from its end [-].
+        reach_within: Steps 9 and 10 take their end at the first of this many further vertices toward the knot
+            that the arm reaches (when the end itself is out of reach) [-].
+        draw: After passing through the rope's loop, the hand draws R0 on this far [m] straight out of the
+            loop (a tail for the other hand to take, long enough not to slip back while tightening).
+        lower_to: Step 8 first takes Rf down through the ring to this far [m] below the ring's centre (out
+            in front of the robot), so the ring is not in the way when the knot is pulled tight.
+        drop_at: Where (torso frame x, y) [m] step 8 lets Rf go, in front of the robot.
         tension: The tightening criterion: cord tension at each hand [N].
         pull_speed: Speed at which the hands draw the ends apart while tightening [m/s].
         pull_limit: Farthest each hand pulls in one tightening [m].
@@ -62,14 +69,18 @@ class Tuning:
     rim_again: float = 0.015
     again_speed: float = 0.4
     twist_gap: int = 0
-    grasp_inset: int = 4
-    handover_inset: int = 2
+    grasp_inset: int = 3
+    handover_inset: int = 0
+    reach_within: int = 8
+    draw: float = 0.04
+    lower_to: float = 0.06
+    drop_at: tuple[float, float] = (0.11, 0.0)
     tension: float = 1.0
     pull_speed: float = 0.04
     pull_limit: float = 0.25
     regrasps: int = 3
     insertion_retries: int = 2
-    retightens: int = 2
+    retightens: int = 3
 
 
 @dataclass(frozen=True)

@@ -84,7 +84,7 @@ class RopeSpec:
     poisson: float = 0.3
     damping: float = 0.004
     friction: float = 0.5
-    spacing: float = 0.0125
+    spacing: float = 0.015
 
     @property
     def bending_stiffness(self) -> float:
@@ -126,10 +126,14 @@ class WorldSpec:
         hand_offset: Where that sphere sits relative to the grip point, in the robot's heading frame
             (back, left, up) [m]: behind the grip point, toward the wrist.
         grasp_tolerance: Largest distance between the grip point and a vertex for the hand to close on it [m].
+        fixture_time: Time constant [s] of the fixture's hold (a person's pinch gives a little).
         solref: Contact and constraint solref (time constant [s], damping ratio [-]); 0 time constant: two
             physics steps.
         solimp: Contact solimp (dmin, dmax, width [m]): hard contacts.
         margin: Contact margin of the rope [m]: contacts act this far before capsules touch.
+        cone: Friction cone ("elliptic": exact Coulomb; "pyramidal": its polyhedral approximation).
+        iterations: Most constraint-solver iterations per step.
+        tolerance: Constraint-solver tolerance [-].
     """
 
     timestep: float = 0.002
@@ -150,10 +154,13 @@ class WorldSpec:
     hand_radius: float = 0.008
     hand_offset: tuple[float, float, float] = (0.02, 0.0, 0.01)
     grasp_tolerance: float = 0.005
+    fixture_time: float = 0.02
     solref: tuple[float, float] = (0.0, 1.0)
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     margin: float = 0.001
-    noslip_iterations: int = 0
+    cone: str = "elliptic"
+    iterations: int = 100
+    tolerance: float = 1e-8
 
     @property
     def time_constant(self) -> float:
@@ -283,8 +290,10 @@ class RopeWorld:
         for h in HANDS:
             eq += [f'<connect name="grasp_{h}_{i}" body1="hand_{h}" body2="{b}" anchor="0 0 0" active="false" '
                    f'solref="{sr}"/>' for i, b in enumerate(names)]
+        # the fixture is a person's pinch: compliant (time constant fixture_time), so contact between the pinched
+        # strands wins over the pinch
         eq += [f'<connect name="fix_{i}" body1="fixture" body2="{b}" anchor="0 0 0" active="false" '
-               f'solref="{sr}"/>' for i, b in enumerate(names)]
+               f'solref="{w.fixture_time} 1"/>' for i, b in enumerate(names)]
         tray_xml = ""
         if w.tray_radius > 0:  # the rim: a ring of capsules standing on the table top
             rr, hr = w.tray_radius + 0.5 * w.tray_height, 0.5 * w.tray_height
@@ -297,7 +306,7 @@ class RopeWorld:
         xml = f"""
 <mujoco model="knotting">
   <option timestep="{w.timestep}" integrator="discrete" gravity="0 0 {-w.gravity}" density="{w.air_density}"
-          viscosity="{w.air_viscosity}" cone="elliptic" noslip_iterations="{w.noslip_iterations}"/>
+          viscosity="{w.air_viscosity}" cone="{w.cone}" iterations="{w.iterations}" tolerance="{w.tolerance}"/>
   <size memory="64M"/>
   <default><geom solref="{sr}" solimp="{si}"/></default>
   <worldbody>
@@ -449,7 +458,21 @@ class RopeWorld:
         if not self.clamped:
             self.fixture_events.append(FixtureEvent(self.time, (), None, reason or "released"))
             return
-        points = self.data.flexvert_xpos[self.clamped]
+        points = self.data.flexvert_xpos[self.clamped].copy()
+        # a pinch holds the strands side by side, never into each other: vertices of different strands closer
+        # than touching (a diameter plus the contact margin) are anchored that far apart
+        touching = 2 * self.rope_spec.radius + self.spec.margin
+        for _ in range(3):
+            for a in range(len(points)):
+                for b in range(a + 1, len(points)):
+                    if abs(self.clamped[a] - self.clamped[b]) <= 2:
+                        continue
+                    d = points[b] - points[a]
+                    gap = float(np.linalg.norm(d))
+                    if 1e-9 < gap < touching:
+                        shift = 0.5 * (touching - gap) * d / gap
+                        points[a] -= shift
+                        points[b] += shift
         centre = points.mean(axis=0)
         self.data.mocap_pos[self.fixture_mocap] = centre
         self.data.mocap_quat[self.fixture_mocap] = (1.0, 0.0, 0.0, 0.0)

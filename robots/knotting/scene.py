@@ -7,9 +7,9 @@ Every control tick (``control_dt`` [s]) the actions write hand references
    never closer to the table's centre than ``base_clearance`` (NAO stands at
    the table and walks round it, it does not walk through it),
 2. limits each hand reference to ``hand_speed`` [m/s] from the current hand,
-   keeps the grip point above the table top and, when the rope the hand pulls
-   on is stretched beyond ``yield_stretch``, drops the part of the step along
-   the pull (a force-limited grip; hands following the field keep to their path),
+   keeps the grip point above the table top and, when the cord pulls on the
+   hand harder than ``grip_limit`` [N], gives way along the pull (a
+   force-limited grip; hands following the field keep to their path),
 3. solves the arm's IK (warm-started) and places the hand's mocap body at the
    arm's forward kinematics (so an unreachable reference leaves the hand where
    the arm can get, never where it was asked to be),
@@ -29,6 +29,7 @@ import numpy as np
 
 from field import Loop
 
+from . import geometry
 from .events import ActiveStep
 from .rope import HANDS, RopeSpec, RopeWorld, WorldSpec, ring_polyline
 
@@ -66,13 +67,14 @@ class SceneSpec:
         base_clearance: Smallest distance from the torso's vertical axis to the table's centre [m]: the
             table's radius and the ring's post beside it (10 cm) plus NAO's chest (4.9 cm in front of the
             torso axis) plus 6 mm.
-        yield_stretch: Rope stretch (edge / rest length) above which a holding hand stops pulling
-            further along the rope (a force-limited grip).
+        grip_limit: Pull [N] of the cord on a holding hand above which the hand gives way (NAO's hand
+            holds about 0.3 kg; a stronger pull slides it along the pull rather than tearing the cord).
+        grip_compliance: How far [m/N] per control tick a hand gives way per newton above ``grip_limit``.
     """
 
     ring_center: tuple[float, float, float] = (0.155, 0.0, 0.49)
     ring_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    rope_length: float = 0.45
+    rope_length: float = 0.48
     coil_radius: float = 0.075
     ends_at: float = -2.6
     coil_sense: float = 1.0
@@ -86,7 +88,8 @@ class SceneSpec:
     turn_speed: float = 0.6
     turn_sign: float = -1.0
     base_clearance: float = 0.155
-    yield_stretch: float = 1.15
+    grip_limit: float = 2.0
+    grip_compliance: float = 0.0005
 
     def hold(self, side: str) -> tuple[float, float, float]:
         """Where ``side`` holds its rope end before step 6 [m] (either side above the ring)."""
@@ -135,55 +138,18 @@ def initial_rope(spec: SceneSpec, world: WorldSpec, rope: RopeSpec) -> np.ndarra
     return np.stack([np.interp(np.linspace(0, s[-1], n), s, points[:, i]) for i in range(3)], axis=1)
 
 
-def _segment_distances(a0, a1, b0, b1) -> np.ndarray:
-    """Closest distances between segments a0-a1 and b0-b1 (broadcast arrays (..., 3)) [m]."""
-    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
-    a = np.einsum("...i,...i", d1, d1)
-    e = np.einsum("...i,...i", d2, d2)
-    f = np.einsum("...i,...i", d2, r)
-    c = np.einsum("...i,...i", d1, r)
-    b = np.einsum("...i,...i", d1, d2)
-    denom = a * e - b * b
-    tiny = 1e-18
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(denom > tiny, np.clip((b * f - c * e) / denom, 0, 1), 0.0)
-        t = (b * s + f) / np.maximum(e, tiny)
-        s_low = np.clip(-c / np.maximum(a, tiny), 0, 1)
-        s_high = np.clip((b - c) / np.maximum(a, tiny), 0, 1)
-        s = np.where(t < 0, s_low, np.where(t > 1, s_high, s))
-        t = np.clip(t, 0, 1)
-    p = a0 + s[..., None] * d1
-    q = b0 + t[..., None] * d2
-    return np.linalg.norm(p - q, axis=-1)
-
-
 def rope_self_distance(points: np.ndarray, skip: int = 2) -> float:
     """Smallest distance between rope edges (capsule axes) at least ``skip`` edges apart [m].
 
     With rope radius r, a value >= ~2r means no capsule overlaps another
     (no tunnelling); adjacent edges (which share a vertex) are skipped.
     """
-    p = np.asarray(points, float)
-    i, j = np.triu_indices(len(p) - 1, k=skip)
-    return float(np.min(_segment_distances(p[i], p[i + 1], p[j], p[j + 1])))
+    return geometry.self_distance(points, skip)
 
 
 def polyline_distance(a: np.ndarray, b: np.ndarray, closed_b: bool = False) -> float:
     """Smallest distance between the edges of polyline ``a`` and polyline ``b`` [m]."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    b1 = np.roll(b, -1, axis=0) if closed_b else b[1:]
-    b0 = b if closed_b else b[:-1]
-    return float(np.min(_segment_distances(a[:-1, None], a[1:, None], b0[None], b1[None])))
-
-
-def point_polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """Distance of each point ``(k, 3)`` to the polyline ``line (n, 3)`` [m], shape (k,)."""
-    p = np.asarray(points, float)[:, None]
-    a, b = line[:-1][None], line[1:][None]
-    d = b - a
-    t = np.clip(np.einsum("kni,kni->kn", p - a, d) / np.maximum(np.einsum("kni,kni->kn", d, d), 1e-18), 0, 1)
-    return np.min(np.linalg.norm(p - (a + t[..., None] * d), axis=-1), axis=1)
+    return geometry.polyline_distance(a, b, closed_b)
 
 
 @dataclass
@@ -326,15 +292,24 @@ class KnotScene:
         return stretch, d / max(float(np.linalg.norm(d)), 1e-12)
 
     def yield_to_tension(self, side: str, hand: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """A compliant grip: when the rope the hand pulls on is stretched beyond ``spec.yield_stretch``,
-        the hand does not move further along the pull (it still moves across it). Hands in ``rigid``
-        (an insertion following the field) keep to their path."""
-        t = None if side in self.rigid else self.tension(side)
-        if t is None or t[0] <= self.spec.yield_stretch:
+        """A force-limited grip: when the cord pulls on the hand harder than ``spec.grip_limit`` [N], the hand
+        does not move further along the pull and gives way toward the cord by ``grip_compliance`` [m/N] per
+        newton over the limit (it still moves across the pull). Hands in ``rigid`` (an insertion following the
+        field, a tightening whose criterion is the force itself) keep to their path."""
+        if side in self.rigid or self.world.held[side] is None:
             return target
+        force = self.world.grip_force(side)
+        if force <= self.spec.grip_limit:
+            return target
+        t = self.tension(side)
+        if t is None:
+            return target
+        pull = t[1]  # from the cord toward the hand: the way the hand pulls
         step = target - hand
-        along = float(step @ t[1])
-        return target - along * t[1] if along > 0 else target
+        along = float(step @ pull)
+        if along > 0:
+            target = target - along * pull
+        return target - self.spec.grip_compliance * (force - self.spec.grip_limit) * pull
 
     def above_table(self, point: np.ndarray) -> np.ndarray:
         """``point`` with its height raised to the table top plus the rope's radius where it is over the table."""
@@ -423,6 +398,7 @@ class KnotScene:
         for k, side in enumerate(HANDS):
             v = self.world.held[side]
             parts = [rope] if v is None else [rope[:max(v - 2, 0)], rope[v + 3:]]
+            centre = np.repeat(spheres[k:k + 1], 2, axis=0)
             for part in parts:
                 if len(part) >= 2:
-                    c.hands = min(c.hands, float(point_polyline_distance(spheres[k:k + 1], part)[0]))
+                    c.hands = min(c.hands, geometry.polyline_distance(centre, part))

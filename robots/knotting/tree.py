@@ -49,6 +49,7 @@ from .actions import (
     OTHER,
     After,
     ApproachLoop,
+    Carry,
     FaceLoop,
     Grasp,
     HoldCrossing,
@@ -60,6 +61,7 @@ from .actions import (
     TurnBase,
     Twist,
     fixed_point,
+    knot_core,
     plan_pass,
 )
 from .events import Condition, EventLog, Fallback, Target
@@ -91,6 +93,19 @@ def below_ring(scene: KnotScene, side: str) -> np.ndarray:
     """Just below the ring's centre: a hand going down through the ring passes here."""
     ring = scene.ring().plane()
     return ring.centroid - (0.0, 0.0, scene.spec.lift_clearance)
+
+
+def candidate_routes(scene: KnotScene, side: str) -> list[list[np.ndarray]]:
+    """Ways for a hand above the ring down through it to below the ring (first through its centre, then
+    offset ``ring radius / 2`` toward each horizontal direction), for :func:`~.actions.plan_pass`."""
+    ring = scene.ring().plane()
+    radius = 0.5 * float(np.mean(np.linalg.norm(scene.ring().vertices - ring.centroid, axis=1)))
+    top, bottom = above_ring(scene, side), below_ring(scene, side)
+    routes = [[top, bottom]]
+    for angle in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+        offset = radius * np.array([np.cos(angle), np.sin(angle), 0.0])
+        routes.append([ring.centroid + offset + (0.0, 0.0, scene.spec.lift_clearance), bottom + offset])
+    return routes
 
 
 def _sequence(name: str, *children) -> py_trees.composites.Sequence:
@@ -159,34 +174,64 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             again = count[7] > 1
             target = recipe.stage(count[7] - 1)
 
-            def entry_of(scene, memo=plan, target=target):
-                if "entry" not in memo:  # planned once, at the first pass: later passes go through the same way
-                    memo["entry"] = plan_pass(scene, target)
-                return memo["entry"]
+            def planned(scene, key, memo=plan, target=target):
+                """The pass planned from the rope as it is (``key`` "face": before turning to face the loop;
+                "pass": at the start of the insertion, with the hands where the turn left them). Later passes
+                go through the same way as the first."""
+                if key not in memo:
+                    routes = candidate_routes(scene, scene.holder("R0") or "right")
+                    memo[key] = plan_pass(scene, target, routes, tune.descend, tune.rope_approach)
+                return memo[key]
+
+            def face_entry(scene):
+                p = planned(scene, "face")
+                return None if p is None else p.entry
+
+            def entry_of(scene):
+                p = planned(scene, "pass") or planned(scene, "face")
+                return None if p is None else p.entry
+
+            def route_of(scene, side, again=again):
+                if again:
+                    return ()
+                p = planned(scene, "pass")
+                return p.route if p is not None else (above_ring(scene, side), below_ring(scene, side))
 
             gamma = spec.hand_speed * spec.control_dt
             insert = Insertion(
                 f"{name} insert R0 through rope loop", scene, "7", "right", log, end="R0", target=Target.ROPE,
-                entry=entry_of, via=(above_ring, below_ring) if not again else (),
+                entry=entry_of, via=route_of,
                 descend=0.0 if again else tune.descend,
                 approach=tune.rope_approach_again if again else tune.rope_approach, hysteresis=tune.rope_hysteresis,
                 rim=tune.rim_again if again else tune.rim, rim_side="away" if again else "hand",
                 rigid_staging=not again, params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
-                reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"),
+                reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"), draw=tune.draw,
                 nudge=nudge.get(name))
             children = []
             if recipe.twists > 1 and not again:
                 children.append(HoldCrossing(f"{name} fixture holds twists", scene, "7", "fixture", log, keep=True,
                                              twists=True, gap=tune.twist_gap))
             if not again:
-                children.append(FaceLoop(f"{name} face the loop", scene, "7", "base", log, entry=entry_of,
+                children.append(FaceLoop(f"{name} face the loop", scene, "7", "base", log, entry=face_entry,
                                          side=holder_of("R0", "right"), approach=approach,
                                          enabled=lambda: turn_base))
             children.append(insertion_with_retry(name, insert))
             steps.append(_sequence(f"{name} pass R0", *children))
         elif step == 8:
-            steps.append(Release(f"{name} release Rf", scene, "8", "left", log, away=(0.0, 0.0, tune.backoff_up),
-                                 choose=holder_of("Rf", "left")))
+            def beside_knot(scene, side):
+                """Below the ring, in front of the robot (where the other hand takes Rf again in step 10)."""
+                point = scene.robot.to_world(np.array([[tune.drop_at[0], tune.drop_at[1], 0.0]]))[0]
+                point[2] = scene.ring().plane().centroid[2] - tune.lower_to
+                return point
+
+            release = Release(f"{name} release Rf", scene, "8", "left", log, away=(0.0, 0.0, tune.backoff_up),
+                              choose=holder_of("Rf", "left"))
+            if count[8] == 1:  # first take Rf down out of the ring (later passes find it out already)
+                lower = Carry(f"{name} lower Rf out of ring", scene, "8", "left", log, end="Rf",
+                              via=(above_ring, below_ring, beside_knot), choose=holder_of("Rf", "left"))
+                steps.append(_sequence(f"{name} lower and release Rf", lower, release))
+            else:
+                steps.append(release)
         elif step == 9:
             inserter: dict[str, str] = {}
 
@@ -197,26 +242,38 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             steps.append(_sequence(
                 f"{name} hand-over R0",
                 Grasp(f"{name} grasp R0", scene, "9", "left", log, target="R0", inset=tune.handover_inset,
-                      reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp),
+                      within=tune.reach_within, reach=tune.reach, base=approach, detour=True, ride=False,
+                      choose=choose_grasp),
                 Release(f"{name} release R0", scene, "9", "right", log, away=(0.0, 0.0, tune.backoff_up),
                         choose=lambda scene, memo=inserter: memo["from"])))
         elif step == 10:
+            def near_knot(end: str):
+                """The vertex ``grasp_inset`` outside the knot's core on ``end``'s side (a re-grasp nearer)."""
+                def choose(scene):
+                    core = knot_core(scene.world.rope(), 2 * scene.world.rope_spec.radius)
+                    if core is None:
+                        return None
+                    if end == "R0":
+                        return max(core[0] - tune.grasp_inset, 0)
+                    return min(core[1] + tune.grasp_inset, scene.world.vertices - 1)
+                return choose
+
             regrip = _sequence(
                 f"{name} re-grasp nearer",
                 Release(f"{name} release Rf to re-grasp", scene, "10", "right", log, choose=holder_of("Rf", "right")),
-                Grasp(f"{name} re-grasp Rf nearer", scene, "10", "right", log, target="Rf", inset=tune.grasp_inset,
-                      reach=tune.reach, base=approach, choose=free_arm("right")),
+                Grasp(f"{name} re-grasp Rf nearer", scene, "10", "right", log, target="Rf", vertex_of=near_knot("Rf"),
+                      reach=tune.reach, base=approach, ride=False, choose=free_arm("right")),
                 Release(f"{name} release R0 to re-grasp", scene, "10", "left", log, choose=holder_of("R0", "left")),
-                Grasp(f"{name} re-grasp R0 nearer", scene, "10", "left", log, target="R0", inset=tune.grasp_inset,
-                      reach=tune.reach, base=approach, choose=free_arm("left")))
+                Grasp(f"{name} re-grasp R0 nearer", scene, "10", "left", log, target="R0", vertex_of=near_knot("R0"),
+                      reach=tune.reach, base=approach, ride=False, choose=free_arm("left")))
             tighten = Tighten(f"{name} tighten", scene, "10", "both", log, tension=tune.tension,
                               speed=tune.pull_speed, limit=pull_limit or tune.pull_limit, timeout=30.0)
             retry = py_trees.composites.Selector(f"{name} loose?", memory=True, children=[
                 After(f"{name} not loose", log, {Condition.LOOSE}), regrip])
             steps.append(_sequence(
                 f"{name} grasp Rf, tighten",
-                Grasp(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", reach=tune.reach, base=approach,
-                      detour=True, choose=free_arm("right")),
+                Grasp(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", within=tune.reach_within,
+                      reach=tune.reach, base=approach, detour=True, ride=False, choose=free_arm("right")),
                 Recover(f"{name} (re-tighten if loose)", _sequence(f"{name} pull", retry, tighten), log, scene,
                         Fallback.RETIGHTEN, {Condition.LOOSE}, tune.retightens)))
         else:
