@@ -238,6 +238,8 @@ class RopeWorld:
     releases: list[ReleaseRecord] = field(default_factory=list)
     fixture_events: list[FixtureEvent] = field(default_factory=list)
     _ring_now: np.ndarray | None = None
+    _forces: dict = field(default_factory=lambda: {"left": 0.0, "right": 0.0})
+    _forces_at: float = -1.0
 
     # ------------------------------------------------------------ building
     @classmethod
@@ -387,14 +389,25 @@ class RopeWorld:
         return out
 
     def grip_force(self, side: str) -> float:
-        """Force the hand's grasp constraint transmits to the rope now [N] (0 when the hand is open):
-        the cord's tension at that hand."""
-        v = self.held[side]
-        if v is None:
-            return 0.0
-        rows = np.flatnonzero((self.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-                              & (self.data.efc_id == self.grasp_eq[side][v]))
-        return float(np.linalg.norm(self.data.efc_force[rows])) if len(rows) else 0.0
+        """Force the hand's grasp constraint transmitted to the rope in the last physics step [N] (0 when the
+        hand is open): the cord's tension at that hand."""
+        if self._forces_at != self.data.time:
+            self.refresh_grip_forces()
+        return self._forces[side]
+
+    def refresh_grip_forces(self) -> None:
+        """Read both hands' grasp forces from the constraint solver's last result (one scan of its rows)."""
+        self._forces_at = self.data.time
+        self._forces = {"left": 0.0, "right": 0.0}
+        held = {self.grasp_eq[s][v]: s for s, v in self.held.items() if v is not None}
+        if not held:
+            return
+        d = self.data
+        equality = np.flatnonzero(d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        ids = d.efc_id[equality]
+        for eq, side in held.items():
+            rows = equality[ids == eq]
+            self._forces[side] = float(np.linalg.norm(d.efc_force[rows])) if len(rows) else 0.0
 
     def ring_vertices(self) -> np.ndarray:
         """The ring as placed last (closed polyline (k, 3)) [m]."""

@@ -26,7 +26,7 @@ from .recipes import Recipe
 from .recipes import recipe as get_recipe
 from .rope import GraspRecord, RopeSpec, WorldSpec
 from .scene import Clearances, KnotScene, SceneSpec
-from .tree import build_tree, render, statuses, structure
+from .tree import StatusReader, build_tree, render, structure
 
 KNOT_FORMAT = "knotfield.knot"
 KNOT_VERSION = 2
@@ -263,13 +263,14 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
             return 0.01 if not any(f.kind.value == "retighten" for f in log.fallbacks) else rcp.tuning.pull_limit
     root = build_tree(rcp, scene, log, turn_base=turn_base, nudge=nudge, pull_limit=pull_limit)
     root.setup_with_descendants()
+    statuses = StatusReader(root)
     dropped = faults.drop_at is None
     status_log: list[dict[str, str]] = []
     status = Status.RUNNING
     while scene.time < max_time:
         root.tick_once()
         status = root.status
-        status_log.append(statuses(root))
+        status_log.append(statuses())
         if status != Status.RUNNING:
             break
         if not dropped:

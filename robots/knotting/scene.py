@@ -82,7 +82,7 @@ class SceneSpec:
     hold_offset: float = 0.06
     hold_shift: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     lift_clearance: float = 0.03
-    control_dt: float = 0.01
+    control_dt: float = 0.02
     hand_speed: float = 0.08
     base_speed: float = 0.1
     turn_speed: float = 0.6
@@ -208,13 +208,13 @@ class KnotScene:
     stretch_max: float = 1.0
     clearances: Clearances = field(default_factory=Clearances)
     yaw_rate_max: float = 0.0
-    record_every: int = 5
+    record_every: int = 2
     times: list[float] = field(default_factory=list)
     joints: list[np.ndarray] = field(default_factory=list)
     hand_log: dict[str, list[np.ndarray]] = field(default_factory=lambda: {h: [] for h in HANDS})
     base_log: list[tuple[float, float, float]] = field(default_factory=list)
     rope_log: list[np.ndarray] = field(default_factory=list)
-    rope_every: int = 25
+    rope_every: int = 12
     hooks: list[Callable[[KnotScene], None]] = field(default_factory=list)
 
     @classmethod
@@ -351,8 +351,10 @@ class KnotScene:
         new = cur + delta
         new[:2] = self._keep_off_table(new[:2])
         self.robot.base_pose = BasePose(float(new[0]), float(new[1]), float(new[2]))
+        before = {side: self.world.hand(side) for side in HANDS}
+        self.world.refresh_grip_forces()
         for side in HANDS:
-            hand = self.world.hand(side)
+            hand = before[side]
             step = self.refs[side] - hand
             norm = float(np.linalg.norm(step))
             target = hand + step * min(1.0, spec.hand_speed * dt / norm) if norm > 1e-12 else hand
@@ -366,7 +368,15 @@ class KnotScene:
         self.world.set_ring(ring_now)
         for hook in self.hooks:
             hook(self)
-        self.world.step(max(1, int(round(dt / self.world.spec.timestep))))
+        # the hands move at constant speed through the tick: their mocap bodies follow the straight line from
+        # where they were to where the arms put them, substep by substep (no jump at the tick)
+        substeps = max(1, int(round(dt / self.world.spec.timestep)))
+        after = {side: self.world.hand(side) for side in HANDS}
+        for k in range(1, substeps + 1):
+            f = k / substeps
+            for side in HANDS:
+                self.world.data.mocap_pos[self.world.hand_mocap[side]] = before[side] + f * (after[side] - before[side])
+            self.world.step(1)
         self.tick += 1
         self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
         self._measure(ring_now)

@@ -42,6 +42,7 @@ from collections.abc import Callable
 
 import numpy as np
 import py_trees
+from py_trees.common import Status
 
 from field import InsertionParams
 
@@ -302,6 +303,20 @@ def structure(root: py_trees.behaviour.Behaviour) -> list[tuple[int, str]]:
     return out
 
 
+_NAMES = {status: status.name for status in Status}
+
+
+class StatusReader:
+    """Node name -> status name of every node of a tree, read cheaply every tick (the structure is fixed)."""
+
+    def __init__(self, root: py_trees.behaviour.Behaviour) -> None:
+        self.nodes = list(root.iterate())
+        self.names = [node.name for node in self.nodes]
+
+    def __call__(self) -> dict[str, str]:
+        return dict(zip(self.names, [_NAMES[node.status] for node in self.nodes]))
+
+
 def statuses(root: py_trees.behaviour.Behaviour) -> dict[str, str]:
     """Node name -> status name, for every node."""
-    return {node.name: node.status.name for node in root.iterate()}
+    return StatusReader(root)()
