@@ -7,10 +7,17 @@ draws (scene nodes, robot, the step table and the behaviour tree). Scrubbing
 never reruns the physics. Errors become a notification for the user who
 caused them.
 
+While a run (or a batch of trials) goes on, the knot scene shows it live (rope, ring,
+robot as they are now). While the knot scene is shown, the app's interactive target
+loop, its gizmos and field lines are hidden (``show_interactive(False)``) and come back
+when it is hidden; leaving the knot scene (unticking it, Cancel, a new run) puts the
+interactive robot back (``interactive_q()`` and the robot's own base pose).
+
 Wiring (the app calls this once at startup)::
 
     from app.timeline import add_timeline_panel
-    timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot)
+    timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot,
+                                  show_interactive=..., interactive_q=lambda: app.state.snapshot().q)
     ...
     timeline.close()
 """
@@ -25,16 +32,18 @@ import numpy as np
 import viser
 
 from ..guard import guarded
+from ..guard import notify as notify_client
 from .player import Player
 from .recording import Recording, knot_label, step_title
-from .runner import DISTURBANCES, Runner, RunSettings
+from .runner import DISTURBANCES, MAX_PANEL_TRIALS, Runner, RunSettings
 from .scene import TimelineScene
 
 SPEEDS = {"0.25×": 0.25, "0.5×": 0.5, "1×": 1.0, "2×": 2.0, "4×": 4.0}
 NO_STEP = "(jump to a step)"
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 _WORDS = {"RUNNING": "running", "SUCCESS": "success", "FAILURE": "failure", "INVALID": "idle"}
-_MARKS = {"RUNNING": "▶", "SUCCESS": "✔", "FAILURE": "✘", "INVALID": "·"}
+_MARKS = {"RUNNING": "▶", "SUCCESS": "+", "FAILURE": "x", "INVALID": "·"}  # plain glyphs: no emoji font needed
+FOLLOW_YAW = 0.35  # [rad] the base turns this much before the view turns with it
 
 
 def _cell(text: str) -> str:
@@ -91,8 +100,14 @@ class TimelinePanel:
     """The panel, its runner, player and scene. Build with :func:`add_timeline_panel`."""
 
     def __init__(self, server: viser.ViserServer, robot, set_robot_q: Callable[[np.ndarray], None] | None = None,
-                 robot_root: str | None = "/robot", tie: Callable | None = None, fps: float = 30.0) -> None:
+                 robot_root: str | None = "/robot", tie: Callable | None = None, fps: float = 30.0,
+                 show_interactive: Callable[[bool], None] | None = None,
+                 interactive_q: Callable[[], np.ndarray] | None = None) -> None:
         self.server, self.robot, self._set_q = server, robot, set_robot_q
+        self._show_interactive, self._interactive_q = show_interactive, interactive_q
+        self._draw_lock = threading.Lock()  # the player's frames and the live frames of a run never interleave
+        self._camera_yaw: float | None = None
+        self._robot_moved = False
         self._root_name = robot_root
         self._place = RootPlacer(robot) if robot is not None else None
         self.recording: Recording | None = None
@@ -128,6 +143,9 @@ class TimelinePanel:
                                                   hint="Build the rope loop by turning the base (6.1) "
                                                        "instead of twisting the rope (6.2)")
                 self.seed = gui.add_number("Seed", 0, min=0, max=10_000, step=1)
+                self.trials = gui.add_number("Trials", 1, min=1, max=MAX_PANEL_TRIALS, step=1,
+                                             hint="1: one run; more: that many randomised layouts, one after "
+                                                  "another, with the success rate at the end")
                 self.run = gui.add_button("Run", icon=viser.Icon.PLAYER_PLAY, hint="Tie the knot in simulation")
                 self.cancel = gui.add_button("Cancel run", icon=viser.Icon.PLAYER_STOP, visible=False)
                 self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
@@ -141,7 +159,14 @@ class TimelinePanel:
                 self.speed = gui.add_dropdown("Speed", tuple(SPEEDS), initial_value="1×")
                 self.loop = gui.add_checkbox("Loop", False)
                 self.autoplay = gui.add_checkbox("Play when a run finishes", True)
-                self.show_scene = gui.add_checkbox("Show knot scene", True)
+                self.show_scene = gui.add_checkbox("Show knot scene", True,
+                                                   hint="While shown, the interactive loop and its field lines "
+                                                        "are hidden")
+                self.follow = gui.add_checkbox("Turn the view with the robot", True,
+                                               hint="When the base turns (step 6.1), the view turns with it and "
+                                                    "keeps facing the hands")
+                self.frame = gui.add_button("Frame the knot", icon=viser.Icon.FOCUS_CENTERED,
+                                            hint="Point your camera at the rope")
                 self.now = gui.add_markdown("")
             with gui.add_folder("Steps"):
                 self.steps = gui.add_markdown(self._recipe_table("3_1"))
@@ -159,8 +184,9 @@ class TimelinePanel:
         self.run.on_click(g(lambda e: self.request_run(e.client)))
         self.cancel.on_click(g(lambda e: self.runner.cancel()))
         self.knot.on_update(g(lambda e: self._settings_changed()))
-        for handle in (self.disturbance, self.amount, self.turn_base, self.seed):
+        for handle in (self.disturbance, self.amount, self.turn_base, self.seed, self.trials):
             handle.on_update(g(lambda e: self._settings_changed()))
+        self.frame.on_click(g(lambda e: self.frame_knot(e.client)))
         self.play.on_click(g(lambda e: self.toggle_play()))
         self.stepper.on_click(g(lambda e: self.step(e.target.value)))
         self.time.on_update(g(lambda e: None if self._is_quiet() else self.seek(e.target.value, pause=False)))
@@ -175,12 +201,9 @@ class TimelinePanel:
     def _guarded(self, callback):
         return guarded(callback, self.notify)
 
-    def notify(self, client, title: str, body: str, error: bool = False, color: str | None = None) -> None:
-        """A notification for ``client`` (kept in :attr:`messages`; None: log only)."""
-        self.messages.append((title, body))
-        if client is not None:
-            client.add_notification(title, body, color=color or ("red" if error else "blue"),
-                                    auto_close_seconds=10.0 if error else 5.0)
+    def notify(self, client, title: str, body: str, error: bool = False) -> None:
+        """A notification for ``client`` (kept in :attr:`messages`; None: log only): :func:`app.guard.notify`."""
+        notify_client(client, title, body, error=error, log=self.messages)
 
     def _is_quiet(self) -> bool:
         return bool(getattr(self._quiet, "on", False))
@@ -199,8 +222,9 @@ class TimelinePanel:
         kind = self.disturbance.value
         limit = 0.05 if kind == "motion" else 0.5
         value = min(max(float(self.amount.value or 0.0), 0.0), limit)
+        trials = int(min(max(int(self.trials.value or 1), 1), MAX_PANEL_TRIALS))
         return RunSettings(self._knots[self.knot.value], kind, value if kind != "none" else 0.0,
-                           bool(self.turn_base.value), int(max(0, self.seed.value or 0)))
+                           bool(self.turn_base.value), int(max(0, self.seed.value or 0)), trials)
 
     def _settings_changed(self) -> None:
         settings = self.settings()
@@ -222,7 +246,7 @@ class TimelinePanel:
             current = self.runner.current
             self.notify(client, "Run refused",
                         f"A run ({current.text() if current else '?'}) is already going "
-                        f"({100 * self.runner.progress:.0f} % done): wait for it or cancel it.", color="yellow")
+                        f"({100 * self.runner.progress:.0f} % done): wait for it or cancel it.")
             return False
         if settings == self.settings_of_recording and self.recording is not None:
             self.notify(client, "Already computed", f"{settings.text()}: replaying the kept run from memory.")
@@ -235,8 +259,10 @@ class TimelinePanel:
             self.load(kept, settings)
             self.notify(client, "Already computed", f"{settings.text()}: replaying the kept run from memory.")
             return True
+        self.player.pause()
+        self._leave_knot_scene()  # the previous run's pose goes; the live view shows the new run
         if not self.runner.start(settings):
-            self.notify(client, "Run refused", "A run is already going.", color="yellow")
+            self.notify(client, "Run refused", "A run is already going.")
             return False
         self._run_client = client
         self.progress.value = 0.0
@@ -249,6 +275,22 @@ class TimelinePanel:
         self.progress.value = float(min(max(100.0 * fraction, 0.0), 100.0))
         current = self.runner.current
         self.run_status.content = f"Running **{current.text() if current else ''}**: {100 * fraction:.0f} % · {text}"
+        self.draw_live()
+
+    def draw_live(self) -> bool:
+        """Draw the running run as it is now (rope, ring, robot); False when no run goes on or the scene is off."""
+        state = self.runner.live()
+        if state is None or not self.show_scene.value:
+            return False
+        with self._draw_lock:
+            self.scene.visible = True
+            self._hide_interactive(True)
+            self.scene.show(None, state, self.runner.live_physics())
+            self._pose_robot(state.q if len(state.q) == len(self.robot.joint_names) else None, state.base)
+            self._follow_camera(state)
+            self.now.content = f"live: t = **{state.time:.2f} s** (simulating)"
+        self.server.flush()
+        return True
 
     def _on_done(self, settings: RunSettings, recording: Recording | None, error: str | None) -> None:
         client, self._run_client = self._run_client, None
@@ -258,15 +300,31 @@ class TimelinePanel:
             self.run_status.content = f"Run **{settings.text()}** stopped: {error}"
             self.notify(client, "Run stopped" if error == "cancelled" else "Run failed", str(error),
                         error=error != "cancelled")
+            if self.recording is None:
+                self._leave_knot_scene()
             return
+        batch = self._batch_text(settings) if settings.trials > 1 else ""
         if self.settings() != settings:  # the user changed the settings meanwhile: keep it, do not show it
             self.run_status.content = f"Finished {settings.text()} (kept; select those settings to replay it)."
             self.notify(client, "Run finished", f"{settings.text()}: {recording.identity_text}")
             return
         self.load(recording, settings, autoplay=bool(self.autoplay.value))
-        self.run_status.content = f"Finished **{settings.text()}**: {len(recording)} ticks recorded."
-        self.notify(client, "Run finished", recording.identity_text, error=not recording.success,
-                    color=None if recording.success else "orange")
+        self.run_status.content = f"Finished **{settings.text()}**: {len(recording)} ticks recorded." + batch
+        self.notify(client, "Run finished", recording.identity_text, error=not recording.success)
+
+    def _batch_text(self, settings: RunSettings) -> str:
+        """The batch's success rate with its Wilson 95 % interval, and each trial (the last one is replayed)."""
+        from robots.knotting.trials import wilson
+
+        rows = self.runner.batch_rows
+        k, n = sum(r["success"] for r in rows), len(rows)
+        lo, hi = wilson(k, n)
+        lines = ["| trial | result | certainty | failed step |", "|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['trial']} | {'tied' if r['success'] else 'not tied: ' + r['identified']} | "
+                         f"{r['certainty']:.2f} | {r['failed_step'] or ''} |")
+        return (f"\n\n**{k}/{n} tied** ({100 * k / max(n, 1):.0f} %, Wilson 95 % {100 * lo:.0f}-{100 * hi:.0f} %); "
+                f"replaying the last trial.\n\n" + "\n".join(lines))
 
     # ------------------------------------------------------------------ loading
     def load(self, recording: Recording, settings: RunSettings | None = None, autoplay: bool = False) -> None:
@@ -287,11 +345,13 @@ class TimelinePanel:
         options = [NO_STEP] + [self._goto_label(r) for r in recording.rows]
         self._set_quietly(self.goto, NO_STEP)
         self.goto.options = options
-        badge = ("✅ " if recording.success else "❌ ") + f"**{recording.identity_text}**"
+        badge = ("**VERIFIED** · " if recording.success else "**NOT TIED** · ") + recording.identity_text
         if recording.derived:
             badge += "\n\n_Replay derived from a plain export: " + "; ".join(recording.derived) + "._"
         self.badge.content = badge
         self.scene.visible = bool(self.show_scene.value)
+        self._hide_interactive(bool(self.show_scene.value))
+        self._camera_yaw = None
         self.player.seek(0.0)
         if autoplay:
             self.player.play()
@@ -300,7 +360,7 @@ class TimelinePanel:
         self.player.pause()
         self._set_recording(None)
         self.settings_of_recording = None
-        self.scene.visible = False
+        self._leave_knot_scene()
         self.time.disabled = True
         self.play.disabled = True
         self.badge.content = ""
@@ -391,7 +451,87 @@ class TimelinePanel:
         return f"{row.label} · {row.action} ({row.arm}) @ {row.start:.2f} s"
 
     def _show_scene(self, on: bool) -> None:
-        self.scene.visible = on and self.recording is not None
+        if on and self.recording is not None:
+            self.scene.visible = True
+            self._hide_interactive(True)
+            self.player.seek(self.player.time)  # draw the knot scene's robot again
+        elif not on:
+            self._leave_knot_scene()
+
+    # ------------------------------------------------------------------ the interactive scene
+    def _hide_interactive(self, hidden: bool) -> None:
+        if self._show_interactive is not None:
+            self._show_interactive(not hidden)
+
+    def _leave_knot_scene(self) -> None:
+        """Hide the knot scene, bring back the interactive loop and put the interactive robot back."""
+        with self._draw_lock:
+            self.scene.visible = False
+            self._hide_interactive(False)
+            if self._robot_moved and self.robot is not None:
+                q = self._interactive_q() if self._interactive_q is not None else self._neutral
+                if self._set_q is not None:
+                    self._set_q(np.asarray(q, float))
+                root = self.server.scene.get_handle_by_name(self._root_name) if self._root_name else None
+                if root is not None:
+                    position, wxyz = self.robot.root_placement()
+                    with self.server.atomic():
+                        root.position, root.wxyz = position, wxyz
+                self._robot_moved = False
+            self._camera_yaw = None
+
+    def _pose_robot(self, q: np.ndarray | None, base) -> None:
+        """Pose the drawn robot at ``q`` (the robot's joint order) and put its root at ``base`` (x, y, yaw)."""
+        if self.robot is None:
+            return
+        if q is not None and self._set_q is not None:
+            self._set_q(q)
+        root = self.server.scene.get_handle_by_name(self._root_name) if self._root_name else None
+        if root is not None:
+            position, wxyz = self._place(base)
+            with self.server.atomic():
+                root.position, root.wxyz = position, wxyz
+        self._robot_moved = True
+
+    def _follow_camera(self, state) -> None:
+        """When the base has turned by more than FOLLOW_YAW since the view was last turned, turn every
+        client's camera about the hands' midpoint by as much (it keeps facing the hands after step 6.1)."""
+        if not self.follow.value:
+            return
+        yaw = float(state.base[2])
+        if self._camera_yaw is None:
+            self._camera_yaw = yaw
+            return
+        turn = math.remainder(yaw - self._camera_yaw, math.tau)
+        if abs(turn) < FOLLOW_YAW:
+            return
+        self._camera_yaw = yaw
+        centre = 0.5 * (np.asarray(state.hands["left"]) + np.asarray(state.hands["right"]))
+        c, s = math.cos(turn), math.sin(turn)
+        for client in self.server.get_clients().values():
+            camera = client.camera
+            offset = np.asarray(camera.position, float) - centre
+            camera.position = centre + np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1],
+                                                 offset[2]])
+            camera.look_at = centre
+
+    def frame_knot(self, client) -> None:
+        """Point ``client``'s camera at the rope as shown now (from behind the robot's shoulder)."""
+        if client is None:
+            return
+        rec = self.recording
+        state = self.runner.live() if self.runner.busy else (rec.state_at(self.player.time) if rec else None)
+        if state is None:
+            raise ValueError("no knot scene to frame: press Run first")
+        rope = np.asarray(state.rope, float)
+        centre = 0.5 * (rope.min(axis=0) + rope.max(axis=0))
+        size = float(np.max(rope.max(axis=0) - rope.min(axis=0)))
+        yaw = float(state.base[2])
+        back = np.array([-math.cos(yaw), -math.sin(yaw), 0.0])
+        side = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+        distance = max(2.2 * size, 0.25)
+        client.camera.position = centre + distance * (0.75 * back + 0.35 * side + np.array([0.0, 0.0, 0.55]))
+        client.camera.look_at = centre
 
     # ------------------------------------------------------------------ drawing (player thread)
     def _set_recording(self, recording: Recording | None) -> None:
@@ -417,20 +557,15 @@ class TimelinePanel:
 
     def _render(self, t: float, playing: bool) -> None:
         rec, joint_map = self._current
-        if rec is None:
+        if rec is None or self.runner.busy:  # while a run goes on, the scene shows it live
             return
         state = rec.state_at(t)
-        if self.show_scene.value:
-            self.scene.show(rec, state)
-        if self.robot is not None:
-            q = self.robot_q(state.q, joint_map)
-            position, wxyz = self._place(state.base)
-            root = self.server.scene.get_handle_by_name(self._root_name) if self._root_name else None
-            if self._set_q is not None:
-                self._set_q(q)
-            if root is not None:
-                with self.server.atomic():
-                    root.position, root.wxyz = position, wxyz
+        with self._draw_lock:
+            if self.show_scene.value:
+                self.scene.show(rec, state)
+                if self.robot is not None:
+                    self._pose_robot(self.robot_q(state.q, joint_map), state.base)
+                self._follow_camera(state)
         self._texts(rec, state)
         if playing:
             self._set_quietly(self.time, round(state.time, 3))
@@ -467,7 +602,7 @@ class TimelinePanel:
             if r.index == current:
                 label = f"**▶ {_cell(r.label)}**"
             else:
-                label = ("✘ " if r.status == "FAILURE" else "") + _cell(r.label)
+                label = ("x " if r.status == "FAILURE" else "") + _cell(r.label)
             lines.append(f"| {label} | {_cell(r.action)} ({_cell(r.arm)}) | {r.duration:.2f} s | "
                          f"{_cell(r.condition)}{'' if r.status == 'SUCCESS' else ' (' + r.status.lower() + ')'} |")
         for s in rec.pending:
@@ -500,7 +635,9 @@ class TimelinePanel:
 
 
 def add_timeline_panel(server: viser.ViserServer, robot, set_robot_q: Callable[[np.ndarray], None] | None = None,
-                       robot_root: str | None = "/robot", tie: Callable | None = None) -> TimelinePanel:
+                       robot_root: str | None = "/robot", tie: Callable | None = None,
+                       show_interactive: Callable[[bool], None] | None = None,
+                       interactive_q: Callable[[], np.ndarray] | None = None) -> TimelinePanel:
     """Add the knot-sequence timeline panel to ``server`` (a separate, dockable panel).
 
     Args:
@@ -510,5 +647,10 @@ def add_timeline_panel(server: viser.ViserServer, robot, set_robot_q: Callable[[
             app's ``Scene.set_robot``). None: the robot is not moved.
         robot_root: Scene node holding the robot (moved with the recorded base pose); None: not moved.
         tie: The knotting ``tie`` (tests may inject one); default ``robots.knotting.tie``.
+        show_interactive: ``(visible)``: show or hide the app's interactive target loop, its gizmos and field
+            lines (hidden while the knot scene is shown). None: they are left alone.
+        interactive_q: The interactive robot's joint angles now (``robot.joint_names`` order), put back when
+            the knot scene is left. None: the neutral pose.
     """
-    return TimelinePanel(server, robot, set_robot_q, robot_root, tie)
+    return TimelinePanel(server, robot, set_robot_q, robot_root, tie, show_interactive=show_interactive,
+                         interactive_q=interactive_q)

@@ -5,7 +5,10 @@ or a file written by ``knotfield tie --export`` / this panel) and, when present,
 its ``"timeline"`` block (see :mod:`.capture`): per control tick the joint
 angles, base pose, hands, rope, ring, grasps, fixture, the active insertion's
 target loop and the behaviour tree's statuses. Without that block what a
-replay needs is derived from the export (see :attr:`Recording.derived`).
+replay needs is derived from the export's typed records (step records with
+their insertion targets, grasp and release events, fixture events; see
+:attr:`Recording.derived`). Nothing here parses a node's name or a
+condition's wording.
 
 :meth:`Recording.state_at` gives the scene at any time: continuous quantities
 (joints, base, hands, rope, ring) interpolated linearly between samples,
@@ -17,18 +20,19 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
 TIMELINE_FORMAT = "knotfield.timeline"
-TIMELINE_VERSION = 1
+TIMELINE_VERSION = 2  # 2: adds "clamped" (the fixture's vertices per sample); 1 is still read
+KNOT_FORMAT = "knotfield.knot"  # the knotting export (robots.knotting.runner); files without "format" predate it
+KNOT_VERSIONS = (2,)
 STATUS_CODES = {"RUNNING": "R", "SUCCESS": "S", "FAILURE": "F", "INVALID": "I"}
 STATUS_NAMES = {code: name for name, code in STATUS_CODES.items()}
 SIDES = ("left", "right")
 
-# The paper's step names (method.md section 3; arm 1 = left, arm 2 = right hand at the start).
+# The paper's step names (Marzinotto & Stork 2016, Sec. "Tying Knots"; arm 1 = left, arm 2 = right hand at the start).
 STEP_TITLES = {
     "1": "Approach the loop with the base",
     "2": "Arm 2 grasps Rf",
@@ -45,11 +49,7 @@ STEP_TITLES = {
 }
 KNOT_NAMES = {"0_1": "unknot", "3_1": "trefoil", "4_1": "figure-eight knot", "5_2": "three-twist knot",
               "7_3": "7_3 knot"}
-# Which rope end a grasp of each step closes on (for exports without recorded grasp states).
-GRASPED_END = {"2": "Rf", "4": "Rf", "5": "R0", "9": "R0", "10": "Rf"}
 _STEP_KEYS = ("step", "action", "arm", "start", "end", "condition", "status")
-_ANSI = re.compile(r"\x1b\[[0-9;]*m")
-_GLYPHS = {"✓": "SUCCESS", "o": "SUCCESS", "✕": "FAILURE", "x": "FAILURE", "*": "RUNNING", "-": "INVALID"}
 
 
 def knot_label(name: str) -> str:
@@ -77,6 +77,9 @@ class StepRow:
     end: float
     condition: str
     status: str
+    condition_code: str = ""
+    target: str | None = None
+    end_of_rope: str | None = None
 
     @property
     def label(self) -> str:
@@ -106,6 +109,7 @@ class TimelineState:
         target: Target loop vertices (n, 3), closed, or None.
         step: Index into :attr:`Recording.rows` of the current step (None before the first).
         statuses: Behaviour-tree node name -> status name.
+        clamped: Rope vertices the fixture holds (empty: none).
     """
 
     time: float
@@ -121,6 +125,7 @@ class TimelineState:
     target: np.ndarray | None
     step: int | None
     statuses: dict[str, str]
+    clamped: tuple[int, ...] = ()
 
 
 # ---------------------------------------------------------------- validation helpers
@@ -163,36 +168,6 @@ def _interp_rows(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np
     return values[i] * (1 - f) + values[i + 1] * f
 
 
-def parse_tree(text: str, names) -> list[tuple[int, str, str | None]]:
-    """``(depth, node name, status at render time)`` per line of a py_trees unicode tree.
-
-    Lines are matched against the known node ``names``; unknown lines are skipped.
-    """
-    names = sorted(set(names), key=len, reverse=True)
-    out = []
-    for raw in _ANSI.sub("", text or "").splitlines():
-        stripped = raw.lstrip(" ")
-        if not stripped:
-            continue
-        depth = (len(raw) - len(stripped)) // 4
-        parts = stripped.split(" ", 1)
-        rest = parts[1] if len(parts) == 2 else ""
-        for name in names:
-            if rest == name or rest.startswith(name + " ["):
-                match = re.match(r"\s*\[(.)\]", rest[len(name):])
-                out.append((depth, name, _GLYPHS.get(match.group(1)) if match else None))
-                break
-    return out
-
-
-def active_target(statuses: dict[str, str]) -> str | None:
-    """Which insertion runs: "ring", "rope" (through the rope's own loop) or None (from node names)."""
-    for name, status in statuses.items():
-        if status == "RUNNING" and "insert" in name:
-            return "rope" if "rope" in name else "ring"
-    return None
-
-
 def rope_span(rope: np.ndarray, loop_vertices: np.ndarray) -> tuple[int, int] | None:
     """``(i, j)`` with ``rope[i:j + 1]`` equal to ``loop_vertices`` (a sub-chain), or None."""
     n = len(loop_vertices)
@@ -204,19 +179,18 @@ def rope_span(rope: np.ndarray, loop_vertices: np.ndarray) -> tuple[int, int] | 
 
 def default_ring() -> np.ndarray:
     """The undisturbed anchoring ring of the default knotting scene."""
-    from robots.knotting.rope import RopeSpec, ring_polyline
+    from robots.knotting.rope import WorldSpec, ring_polyline
     from robots.knotting.scene import SceneSpec
 
-    spec, rope = SceneSpec(), RopeSpec()
-    return ring_polyline(spec.ring_center, spec.ring_normal, rope.ring_radius, rope.ring_segments)
+    spec, world = SceneSpec(), WorldSpec()
+    return ring_polyline(spec.ring_center, spec.ring_normal, world.ring_radius, world.ring_segments)
 
 
 def find_rope_span(rope: np.ndarray) -> tuple[int, int] | None:
-    """The rope's own loop (the knotting controller's rule) as a vertex span, or None."""
-    from robots.knotting.actions import rope_loop
+    """The rope's own loop (the knotting controller's rule, from the rope's shape) as a vertex span, or None."""
+    from robots.knotting.actions import rope_crossing
 
-    loop = rope_loop(rope, 0.0)
-    return None if loop is None else rope_span(rope, loop.vertices)
+    return rope_crossing(rope)
 
 
 # ---------------------------------------------------------------- the recording
@@ -240,6 +214,12 @@ class Recording:
             raise ValueError(f"export: expected a JSON object, got {type(data).__name__}")
         from robots.knotting import recipe
 
+        if "format" in data:
+            if data["format"] != KNOT_FORMAT:
+                raise ValueError(f"export.format: {data['format']!r} is not {KNOT_FORMAT!r}")
+            if data.get("version") not in KNOT_VERSIONS:
+                raise ValueError(f"export.version: {data.get('version')!r} is not supported (expected one of "
+                                 f"{', '.join(map(str, KNOT_VERSIONS))})")
         knot = _require(data, "knot", "export", str)
         try:
             self.recipe = recipe(knot)
@@ -248,6 +228,11 @@ class Recording:
         self.knot = self.recipe.knot
         self.identified = _require(data, "identified", "export", str)
         self.success = _require(data, "success", "export", bool)
+        certainty = data.get("certainty")
+        self.certainty = None if certainty is None else float(_array(certainty, "export.certainty", ()))
+        if self.certainty is not None and not 0.0 <= self.certainty <= 1.0:
+            raise ValueError("export.certainty: must lie in [0, 1]")
+        self.physics = data.get("physics") if isinstance(data.get("physics"), dict) else None
         self.alexander = tuple(int(c) for c in _array(data.get("alexander", []), "export.alexander", (None,)))
         self.determinant = data.get("determinant")
         self.sim_time = float(_array(_require(data, "sim_time", "export"), "export.sim_time", ()))
@@ -270,7 +255,7 @@ class Recording:
             raise ValueError("sample times must not decrease")
         self.duration = float(max(self.times[-1], self.sim_time, max((r.end for r in self.rows), default=0.0)))
         self.pending = self._pending()
-        self.tree = [(d, n) for d, n, _ in parse_tree(self.tree_text, self.nodes)] or [(0, n) for n in self.nodes]
+        self.tree = self._tree(data.get("tree_nodes"))
         self._starts = np.array([r.start for r in self.rows]) if self.rows else np.zeros(0)
         self._json = json.dumps(data, separators=(",", ":")).encode()
 
@@ -298,6 +283,18 @@ class Recording:
         return cls(data)
 
     # ------------------------------------------------------------ parsing
+    def _tree(self, nodes) -> list[tuple[int, str]]:
+        """``(depth, name)`` per tree node from the export's ``tree_nodes`` (flat when absent)."""
+        if not isinstance(nodes, list):
+            return [(0, n) for n in self.nodes]
+        out = []
+        for i, item in enumerate(nodes):
+            ok = isinstance(item, list) and len(item) == 2 and isinstance(item[0], int) and isinstance(item[1], str)
+            if not ok:
+                raise ValueError(f"export.tree_nodes[{i}]: expected [depth, name]")
+            out.append((item[0], item[1]))
+        return out
+
     @staticmethod
     def _rows(steps: list) -> tuple[StepRow, ...]:
         rows = []
@@ -312,17 +309,21 @@ class Recording:
             if end < start:
                 raise ValueError(f"{where}: ends ({end}) before it starts ({start})")
             step, action = str(s["step"]), str(s["action"])
-            rows.append(StepRow(i, step, step_title(step, action), action, str(s["arm"]), start, end,
-                                str(s["condition"]), str(s["status"])))
+            words = s.get("condition_text", s["condition"])
+            target = s.get("target")
+            if target not in (None, "ring", "rope"):
+                raise ValueError(f"{where}.target: expected null, 'ring' or 'rope', got {target!r}")
+            rows.append(StepRow(i, step, step_title(step, action), action, str(s["arm"]), start, end, str(words),
+                                str(s["status"]), str(s["condition"]), target, s.get("end_of_rope")))
         return tuple(rows)
 
     def _load_block(self, block) -> None:
         where = "export.timeline"
         if not isinstance(block, dict) or block.get("format") != TIMELINE_FORMAT:
             raise ValueError(f"{where}: not a {TIMELINE_FORMAT} block")
-        if block.get("version") != TIMELINE_VERSION:
+        if block.get("version") not in (1, TIMELINE_VERSION):
             raise ValueError(f"{where}.version: {block.get('version')!r} is not supported "
-                             f"(expected {TIMELINE_VERSION})")
+                             f"(expected 1 or {TIMELINE_VERSION})")
         times = _array(_require(block, "time", where), f"{where}.time", (None,))
         m, j = len(times), len(self.joint_names)
         self.control_dt = float(_array(_require(block, "control_dt", where), f"{where}.control_dt", ()))
@@ -351,6 +352,19 @@ class Recording:
             if np.any((a < -1) | (a >= v)):
                 raise ValueError(f"{where}.{name}: vertex indices must be -1 (none) or 0..{v - 1}")
         self.held, self.fixed = _frozen(held), _frozen(fixed)
+        clamped = block.get("clamped")
+        if clamped is None:  # version 1: the fixture's first vertex only
+            self.clamped = tuple(() if f < 0 else (int(f),) for f in fixed)
+        else:
+            if not isinstance(clamped, list) or len(clamped) != m:
+                raise ValueError(f"{where}.clamped: expected {m} lists of vertex indices")
+            out = []
+            for i, c in enumerate(clamped):
+                c = _array(c, f"{where}.clamped[{i}]", (None,), dtype=np.int64) if c else np.zeros(0, np.int64)
+                if np.any((c < 0) | (c >= v)):
+                    raise ValueError(f"{where}.clamped[{i}]: vertex indices must lie in 0..{v - 1}")
+                out.append(tuple(int(x) for x in c))
+            self.clamped = tuple(out)
         targets = _require(block, "target", where, list)
         if len(targets) != m:
             raise ValueError(f"{where}.target: expected {m} entries, got {len(targets)}")
@@ -389,7 +403,8 @@ class Recording:
         if m == 0:
             raise ValueError("export.joint_trajectory.time: the run has no samples")
         self.times = _frozen(times)
-        self.control_dt = 0.01
+        layout = data.get("layout") if isinstance(data.get("layout"), dict) else {}
+        self.control_dt = float(layout.get("control_dt", 0.02))
         self.q = _frozen(_array(_require(jt, "angles", "export.joint_trajectory"),
                                 "export.joint_trajectory.angles", (m, j)))
         bp = _require(data, "base_path", "export", dict)
@@ -410,8 +425,8 @@ class Recording:
         t_rope = np.r_[dt * np.arange(1, len(states) + 1), max(self.sim_time, times[-1])]
         self.rope = _frozen(_interp_rows(t_rope, np.concatenate([states, final[None]]), times))
         self.ring = _frozen(default_ring())
-        derived = ["rope interpolated from its 1/%g s samples" % (1 / dt), "ring assumed undisturbed",
-                   "grasps inferred from the step log"]
+        derived = [f"rope interpolated from samples every {dt:g} s", "ring assumed undisturbed",
+                   "grasps and the fixture from the export's events"]
         # statuses: sample k of the export at k * (joint sample spacing) [s]
         statuses = _require(data, "statuses", "export", list)
         for i, s in enumerate(statuses):
@@ -424,62 +439,70 @@ class Recording:
         for t in times:
             k = min(int(round(t / spacing)), len(statuses) - 1) if statuses else -1
             picked.append(statuses[k] if k >= 0 else {})
-        final_status = {n: s for _, n, s in parse_tree(self.tree_text, nodes) if s}
-        if picked and final_status:
-            picked[-1] = {**picked[-1], **final_status}
         self._codes = tuple("".join(STATUS_CODES[p.get(n, "INVALID")] for n in nodes) for p in picked)
-        # targets: from the running insertion's name
+        # targets: the insertion step running at each sample (its typed target), the rope's loop from its shape
         kinds, spans = np.zeros(m, np.int8), np.full((m, 2), -1, np.int64)
         last = None
-        for i, p in enumerate(picked):
-            kind = active_target(p)
-            if kind == "ring":
+        for i, t in enumerate(times):
+            row = next((r for r in self.rows if r.action == "insertion" and r.start - 1e-9 <= t < r.end - 1e-9), None)
+            if row is None:
+                last = None
+            elif row.target == "ring":
                 kinds[i] = 1
-            elif kind == "rope":
+            elif row.target == "rope":
                 span = find_rope_span(self.rope[i]) or last
                 if span is not None:
                     kinds[i], spans[i], last = 2, span, span
         self.target_kinds, self.target_spans = _frozen(kinds), _frozen(spans)
-        self.held, self.fixed = (_frozen(a) for a in self._derive_grasps(v))
+        held, fixed, clamped = self._derive_grasps(data, v)
+        self.held, self.fixed, self.clamped = _frozen(held), _frozen(fixed), clamped
         self.derived = tuple(derived)
 
-    def _derive_grasps(self, v: int) -> tuple[np.ndarray, np.ndarray]:
-        """Held vertex per hand and sample (-1 = open) from the step log and the hand/rope distances."""
+    def _derive_grasps(self, data: dict, v: int) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Held vertex per hand and sample (-1 = open) and the fixture's vertices, from the export's typed grasp,
+        release and fixture events."""
         m = len(self.times)
-        events = []  # (time, side, vertex | None)
-        for row in self.rows:
-            if row.status != "SUCCESS" or row.arm not in SIDES:
-                continue
-            if row.action == "grasp":
-                end = GRASPED_END.get(row.step.split(".")[0].split("#")[0])
-                if end is None:
-                    continue
-                vertex = 0 if end == "R0" else v - 1
-                window = np.flatnonzero((self.times >= row.start - 1e-9) & (self.times <= row.end + 1e-9))
-                close = row.end  # a grasp without a carry phase ends the moment it closes
-                if len(window) and "carried" in row.condition:  # closed where the hand first reached it
-                    gap = np.linalg.norm(self.hands[row.arm][window] - self.rope[window, vertex], axis=1)
-                    reached = np.flatnonzero(gap < 0.005)
-                    close = float(self.times[window[reached[0] if len(reached) else int(np.argmin(gap))]])
-                events.append((close, row.arm, vertex))
-            elif row.action == "release":
-                events.append((row.start, row.arm, None))
-        events.sort(key=lambda e: e[0])
+        events = []  # (time, order, side, vertex | None)
+        for key, order in (("releases", 0), ("grasps", 1)):
+            records = _require(data, key, "export", list)
+            for i, e in enumerate(records):
+                where = f"export.{key}[{i}]"
+                if not isinstance(e, dict) or e.get("side") not in SIDES:
+                    raise ValueError(f"{where}: expected an object with side 'left' or 'right'")
+                t = float(_array(_require(e, "time", where), f"{where}.time", ()))
+                vertex = int(_array(_require(e, "vertex", where), f"{where}.vertex", (), dtype=np.int64))
+                if not 0 <= vertex < v:
+                    raise ValueError(f"{where}.vertex: must lie in 0..{v - 1}")
+                events.append((t, order, e["side"], None if key == "releases" else vertex))
+        events.sort(key=lambda e: (e[0], e[1]))
         held = np.full((m, 2), -1, np.int64)
         state = {s: -1 for s in SIDES}
-        e = 0
-        for k, t in enumerate(self.times):
-            while e < len(events) and events[e][0] <= t + 1e-6:
-                _, side, vertex = events[e]
+        k = 0
+        for j, t in enumerate(self.times):
+            while k < len(events) and events[k][0] <= t + 1e-6:
+                _, _, side, vertex = events[k]
                 state[side] = -1 if vertex is None else vertex
-                e += 1
-            held[k] = (state["left"], state["right"])
-        fixed = np.full(m, -1, np.int64)
-        for row in self.rows:
-            match = re.search(r"(?:vertex|crossing) (\d+)\S* held", row.condition)
-            if row.action.startswith("fixture") and match and int(match.group(1)) < v:
-                fixed[self.times >= row.start - 1e-9] = int(match.group(1))
-        return held, fixed
+                k += 1
+            held[j] = (state["left"], state["right"])
+        fixture = _require(data, "fixture", "export", list)
+        changes = []
+        for i, e in enumerate(fixture):
+            where = f"export.fixture[{i}]"
+            t = float(_array(_require(e, "time", where), f"{where}.time", ()))
+            verts = _array(_require(e, "vertices", where), f"{where}.vertices", (None,), dtype=np.int64) \
+                if e.get("vertices") else np.zeros(0, np.int64)
+            if np.any((verts < 0) | (verts >= v)):
+                raise ValueError(f"{where}.vertices: must lie in 0..{v - 1}")
+            changes.append((t, tuple(int(x) for x in verts)))
+        changes.sort()
+        clamped, now, k = [], (), 0
+        for t in self.times:
+            while k < len(changes) and changes[k][0] <= t + 1e-6:
+                now = changes[k][1]
+                k += 1
+            clamped.append(now)
+        fixed = np.array([c[0] if c else -1 for c in clamped], np.int64)
+        return held, fixed, tuple(clamped)
 
     def _pending(self) -> tuple[str, ...]:
         """Recipe steps after the furthest one reached (nothing when the tree finished)."""
@@ -504,16 +527,21 @@ class Recording:
         return len(self.times)
 
     @property
+    def certainty_text(self) -> str:
+        return "" if self.certainty is None else f"certainty {self.certainty:.2f}"
+
+    @property
     def identity_text(self) -> str:
-        """The result badge: ``"3_1 trefoil: verified"`` or a clear failure message."""
+        """The result badge: ``"3_1 trefoil: verified (certainty 0.98)"`` or a clear failure message."""
         asked = knot_label(self.knot)
+        cert = f" ({self.certainty_text})" if self.certainty is not None else ""
         if self.success:
-            return f"{asked}: verified"
+            return f"{asked}: verified{cert}"
         failed = [r for r in self.rows if r.status == "FAILURE" and r.step != "6.1"]
         why = f"; step {failed[-1].label} failed ({failed[-1].condition})" if failed else ""
         if self.pending:
             why += f"; steps {' '.join(self.pending)} never ran"
-        return (f"{asked}: NOT tied: the rope is {knot_label(self.identified)} (Alexander "
+        return (f"{asked}: NOT tied: the rope is {knot_label(self.identified)}{cert} (Alexander "
                 f"{list(self.alexander)}, determinant {self.determinant}){why}")
 
     def sample_index(self, t: float) -> int:
@@ -578,7 +606,7 @@ class Recording:
         fixed = None if self.fixed[i] < 0 else int(self.fixed[i])
         return TimelineState(t, i, lerp(self.q), (float(base[0]), float(base[1]), float(base[2])),
                              {s: lerp(self.hands[s]) for s in SIDES}, rope, ring, held, fixed, kind, target,
-                             self.step_at(t), self.statuses(i))
+                             self.step_at(t), self.statuses(i), self.clamped[i])
 
     def hand_path(self, side: str, start: float, end: float) -> np.ndarray:
         """The ``side`` hand's recorded positions with ``start <= time <= end`` (K, 3)."""

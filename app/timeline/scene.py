@@ -1,5 +1,6 @@
-"""The timeline's scene nodes: rope, ring, the active insertion's target loop, field lines and
-path, grasp and fixture markers, all under one frame (``/timeline``) that can be hidden.
+"""The timeline's scene nodes: the table with its tray and the ring's stand, rope, ring, the active
+insertion's target loop, field lines and path, grasp and fixture markers, all under one frame
+(``/timeline``) that can be hidden.
 
 :meth:`TimelineScene.show` first computes every array (field lines are traced
 from the recorded target loop with ``field.field_lines``), then assigns them
@@ -14,8 +15,12 @@ import viser
 from ..scene import log_colors
 from .recording import SIDES, Recording, TimelineState
 
-ROPE_R0 = np.array([150, 20, 30], np.float64)  # rope colour at R0 ...
-ROPE_RF = np.array([255, 150, 40], np.float64)  # ... fading to Rf
+ROPE_R0 = np.array([200, 0, 40], np.float64)  # rope colour at R0 (strong crimson) ...
+ROPE_RF = np.array([255, 120, 0], np.float64)  # ... to Rf (strong orange): which end is which stays readable
+R0_COLOR = (200, 0, 40)
+RF_COLOR = (255, 120, 0)
+TABLE_COLOR = (170, 140, 110)
+STAND_COLOR = (110, 110, 120)
 RING_COLOR = (40, 90, 230)
 TARGET_COLOR = (255, 0, 200)
 PATH_DONE = (20, 20, 20)
@@ -25,6 +30,8 @@ CLOSED_COLOR = (20, 190, 60)
 FIXTURE_COLOR = (230, 0, 230)
 FIELD_LINES = 14  # fewer than the main scene: the knot scene is small and replays fast
 FIELD_STEPS = 240
+
+
 def polyline(points: np.ndarray, closed: bool = False) -> np.ndarray:
     """Segments (S, 2, 3) joining consecutive ``points`` (and the last to the first when ``closed``)."""
     p = np.asarray(points, dtype=np.float32)
@@ -69,8 +76,16 @@ class TimelineScene:
                                                  thickness_units="screen", visible=False)
         self.hands = {s: scene.add_icosphere(f"{root}/hands/{s}", radius=0.009, color=OPEN_COLOR, opacity=0.8)
                       for s in SIDES}
-        self.fixture = scene.add_icosphere(f"{root}/fixture", radius=0.007, color=FIXTURE_COLOR, visible=False)
-        self.end_labels = {e: scene.add_label(f"{root}/labels/{e}", e, font_screen_scale=0.8) for e in ("R0", "Rf")}
+        self.fixture = scene.add_point_cloud(f"{root}/fixture", np.zeros((1, 3), np.float32),
+                                             np.array([FIXTURE_COLOR], np.uint8), point_size=0.012, visible=False)
+        self.end_labels = {e: scene.add_label(f"{root}/labels/{e}", e, font_screen_scale=1.0) for e in ("R0", "Rf")}
+        self.end_marks = {e: scene.add_icosphere(f"{root}/ends/{e}", radius=1.6 * rope_radius, color=c)
+                          for e, c in (("R0", R0_COLOR), ("Rf", RF_COLOR))}
+        self.table = scene.add_cylinder(f"{root}/table/top", radius=0.09, height=0.02, color=TABLE_COLOR,
+                                        visible=False)
+        self.tray = scene.add_line_segments(f"{root}/table/tray", zero, TABLE_COLOR, thickness=0.008, visible=False)
+        self.stand = scene.add_line_segments(f"{root}/stand", zero, STAND_COLOR, thickness=0.01, visible=False)
+        self._furniture = None
         self._rope_colors: np.ndarray | None = None
         self._hand_closed = {s: None for s in SIDES}
 
@@ -89,15 +104,45 @@ class TimelineScene:
             self._rope_colors = np.stack([c[:-1], c[1:]], axis=1)
         return self._rope_colors
 
-    def show(self, recording: Recording, state: TimelineState) -> None:
-        """Draw ``state``: computed first, assigned in one atomic block."""
+    def show_furniture(self, physics: dict | None) -> None:
+        """The table (with its tray's rim) and the ring's stand, from an export's ``physics`` block."""
+        if physics is None or physics == self._furniture:
+            return
+        self._furniture = physics
+        try:
+            table, stand = physics["table"], physics["stand"]
+            centre = np.asarray(table["center_m"], float)
+            radius = float(table["radius_m"])
+            tray = float(table.get("tray_radius_m") or 0.0)
+            post = np.array([stand["from_m"], stand["to_m"]], float)
+        except (KeyError, TypeError, ValueError):
+            return
+        ring = None
+        if tray > 0:
+            angle = np.linspace(0.0, 2 * np.pi, 49)
+            ring = np.stack([centre[0] + tray * np.cos(angle), centre[1] + tray * np.sin(angle),
+                             np.full_like(angle, centre[2] + 0.004)], axis=1)
+        with self.server.atomic():
+            self.table.position = (float(centre[0]), float(centre[1]), float(centre[2] - 0.01))
+            self.table.scale = (radius / 0.09, radius / 0.09, 1.0)
+            self.table.visible = True
+            if ring is not None:
+                self.tray.points = polyline(ring)
+            self.tray.visible = ring is not None
+            self.stand.points = polyline(post)
+            self.stand.visible = True
+
+    def show(self, recording: Recording | None, state: TimelineState, physics: dict | None = None) -> None:
+        """Draw ``state`` (of ``recording``, or of a run going on when None): computed first, assigned in one
+        atomic block."""
+        self.show_furniture(physics if recording is None else recording.physics)
         rope = polyline(state.rope)
         rope_colors = self._colors_for(len(rope))
         ring = polyline(state.ring, closed=True)
         target = None if state.target is None else polyline(state.target, closed=True)
         field = field_segments(state.target)
         done = todo = None
-        row = recording.rows[state.step] if state.step is not None else None
+        row = recording.rows[state.step] if recording is not None and state.step is not None else None
         if row is not None and row.action == "insertion" and row.arm in SIDES:
             times, hand = recording.times, recording.hands[row.arm]
             lo = int(np.searchsorted(times, row.start - 1e-9, side="left"))
@@ -106,14 +151,17 @@ class TimelineScene:
             now = state.hands[row.arm][None]
             done = polyline(np.vstack([hand[lo:cut], now])) if cut > lo else None
             todo = polyline(np.vstack([now, hand[cut:hi]])) if hi > cut else None
-        fixture = None if state.fixed is None else state.rope[state.fixed]
+        clamped = state.clamped or (() if state.fixed is None else (state.fixed,))
+        fixture = state.rope[list(clamped)].astype(np.float32) if clamped else None
 
         with self.server.atomic():
             self.rope.points = rope
             self.rope.colors = rope_colors
             self.ring.points = ring
-            self.end_labels["R0"].position = state.rope[0] + (0, 0, 0.012)
-            self.end_labels["Rf"].position = state.rope[-1] + (0, 0, 0.012)
+            self.end_labels["R0"].position = state.rope[0] + (0, 0, 0.014)
+            self.end_labels["Rf"].position = state.rope[-1] + (0, 0, 0.014)
+            self.end_marks["R0"].position = state.rope[0]
+            self.end_marks["Rf"].position = state.rope[-1]
             if target is not None:
                 self.target.points = target
             self.target.visible = target is not None
@@ -131,5 +179,6 @@ class TimelineScene:
                     self._hand_closed[side] = closed
                     self.hands[side].color = CLOSED_COLOR if closed else OPEN_COLOR
             if fixture is not None:
-                self.fixture.position = fixture
+                self.fixture.points = fixture
+                self.fixture.colors = np.broadcast_to(np.array(FIXTURE_COLOR, np.uint8), fixture.shape).copy()
             self.fixture.visible = fixture is not None

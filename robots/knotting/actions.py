@@ -8,12 +8,12 @@ and cleans up in py_trees' ``terminate()`` (also when a parent interrupts it):
 | action | reference | switching condition |
 |---|---|---|
 | ApproachLoop (step 1) | base keeps its pose relative to the ring | never ends (RUNNING) |
-| Grasp | the rope vertex as it is now (through ``via`` points) | grip point within the grasp tolerance: connect on (then ``lift`` points) |
+| Grasp | the rope vertex as it is now (``via`` points first) | grip point within tolerance: connect on, then ``lift`` |
 | Release | the hand's previous reference | connect off (gripper opened), then ``away`` |
 | Twist | both hands on a half circle about the vertical axis between them | trajectory done |
 | TurnBase | base rotates about the point between the hands, hands fixed in the torso frame | trajectory done |
 | HoldCrossing | the fixture pinches the rope's crossing (and twists) | clamped |
-| Insertion | ``field.InsertionController`` on the target loop as it is now | passed through and |B| fell (1-h) below its peak |
+| Insertion | ``field.InsertionController`` on the loop as it is now | passed through, |B| fell (1-h) below its peak |
 | Retrace | back along the path of an insertion that missed | back at its start |
 | Tighten | both hands draw their ends apart | the cord's tension at both hands reaches ``tension`` [N] |
 
@@ -706,8 +706,10 @@ class Insertion(Action):
     (round the rim, ``rim`` [m] outside the loop's largest radius, if it starts
     on the far side: it never passes through the loop on the way); with
     ``reach`` the base moves (rate limited) so the loop sits where the arm
-    reaches. With ``rigid_staging`` false the hand yields to the rope's tension
-    until the field phase starts.
+    reaches. Like every holding hand it gives way when the cord pulls or pushes
+    it harder than the scene's grip limit (the field controller goes on from
+    where the hand is). ``patience`` [s]: how long the hand may make no headway
+    toward a staging waypoint before it goes on to the next.
 
     A miss (the path crosses the loop's plane outside the loop) fails with
     :attr:`Condition.MISSED_LOOP`; :attr:`failed_path` keeps the field phase's
@@ -720,11 +722,11 @@ class Insertion(Action):
                  params: InsertionParams | None = None, hysteresis: float = 0.3, standoff: float = 0.03,
                  receiver: bool = True, entry=None, via: Sequence[Waypoint] = (), approach: float = 0.06,
                  reach: tuple[float, float] | None = None, base: ApproachLoop | None = None, rim: float = 0.02,
-                 rim_side: str = "hand", rigid_staging: bool = True, descend: float = 0.0, draw: float = 0.0,
-                 nudge: Callable[[Insertion], np.ndarray] | None = None, **kw) -> None:
+                 rim_side: str = "hand", patience: float = 1.0, descend: float = 0.0, draw: float = 0.0,
+                 nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side = reach, base, rim, rim_side
-        self.rigid_staging = rigid_staging
+        self.patience = patience
         self.end, self.target, self.hysteresis, self.standoff = end, Target(target), hysteresis, standoff
         self.receiver = receiver
         self.params = params
@@ -772,15 +774,10 @@ class Insertion(Action):
         self.detour = None
         self.base_goal = None
         self.other_local = None
-        self.stall = Stall(0.3 if not self.rigid_staging else 1.0, 1e-4)
+        self.stall = Stall(self.patience, 1e-4)
         self.side_of_plane = None
         self.path: list[np.ndarray] = []
         self.drawing: np.ndarray | None = None
-        if self.rigid_staging or self.staged:
-            self.scene.rigid.add(self.side)  # the field's path is followed as it is (no yielding to the rope)
-
-    def cleanup(self) -> None:
-        self.scene.rigid.discard(self.side)
 
     def reposition(self, loop: Loop) -> None:
         """Move the base (rate limited) so the field phase's start point sits at ``reach`` (torso x, |y|) of the
@@ -855,7 +852,6 @@ class Insertion(Action):
                 self.detour.pop(0)
             else:
                 self.staged = True
-                self.scene.rigid.add(self.side)
 
     def _missed(self, loop: Loop, x: np.ndarray) -> bool:
         """The hand crossed the loop's plane outside the loop, and has not passed through it."""
@@ -912,8 +908,8 @@ class Insertion(Action):
                 self.stall.reset()
                 return Status.RUNNING
             return self.finish(Status.FAILURE, Condition.INSERTION_STOPPED, self.controller.stop_reason.value)
-        if self.nudge is not None:
-            reference = reference + self.nudge(self)
+        if self.nudge is not None:  # a forced fault: something shoves the hand (see runner.Faults)
+            reference = self.nudge(self, x, reference)
         scene.refs[side] = reference
         other = OTHER[side]
         if self.receiver and scene.world.held[other] is None:
@@ -939,12 +935,6 @@ class Retrace(Action):
         self.insertion.failed_path = None
         self.side = self.insertion.side
         self.stall = Stall(0.3, 5e-4)
-        if self.points:
-            self.scene.rigid.add(self.side)
-
-    def cleanup(self) -> None:
-        if self.points:
-            self.scene.rigid.discard(self.side)
 
     def run(self) -> Status:
         if not self.points:
@@ -957,6 +947,68 @@ class Retrace(Action):
             self.stall.reset()
             if not self.points:
                 return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE)
+        return Status.RUNNING
+
+
+class Regrip(Action):
+    """Re-tightening's first move: the hand holding ``end`` lets go and takes the cord again nearer the knot.
+
+    The candidates are the vertices from ``inset`` outside the knot's core
+    (:func:`knot_core`) out to the one held now, those the arm reaches where
+    the robot stands; the hand lets go and heads for the candidate nearest to
+    it each tick (a released tail swings) and closes on whichever candidate
+    comes within the grasp tolerance. When no candidate is in reach the hand
+    keeps what it holds (SUCCESS at once).
+    """
+
+    action = "regrip"
+
+    def __init__(self, name, scene, step, arm, log, end: str = "Rf", inset: int = 3, patience: float = 3.0,
+                 **kw) -> None:
+        super().__init__(name, scene, step, arm, log, **kw)
+        self.end, self.inset, self.patience = end, inset, patience
+
+    def end_of_rope(self) -> str | None:
+        return self.end
+
+    def start(self) -> None:
+        scene, world = self.scene, self.scene.world
+        self.side = next((s for s, v in world.held.items() if v is not None and
+                          (v < world.vertices // 2) == (self.end == "R0")), None)
+        self.candidates: list[int] = []
+        self.stall = Stall(self.patience, 5e-4)
+        if self.side is None:
+            return
+        held = world.held[self.side]
+        core = knot_core(world.rope(), 2 * world.rope_spec.radius)
+        if core is None:
+            return
+        first = max(core[0] - self.inset, 0) if self.end == "R0" else min(core[1] + self.inset, world.vertices - 1)
+        outward = -1 if self.end == "R0" else 1
+        rope, robot = world.rope(), scene.robot
+        for v in range(first, held, outward):
+            placed = robot.hand_position(self.side, robot.solve_ik(self.side, rope[v], scene.q).q)
+            if np.linalg.norm(placed - rope[v]) <= 0.5 * world.spec.grasp_tolerance:
+                self.candidates.append(v)
+        if self.candidates:
+            world.release(self.side)
+
+    def run(self) -> Status:
+        if self.side is None:
+            return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
+        if not self.candidates:
+            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, "kept the grasp: nothing nearer in reach")
+        world = self.scene.world
+        rope = world.rope()
+        x = self.scene.hand(self.side)
+        gaps = np.linalg.norm(rope[self.candidates] - x, axis=1)
+        k = int(np.argmin(gaps))
+        if gaps[k] <= 0.8 * world.spec.grasp_tolerance:
+            world.grasp(self.side, self.candidates[k])
+            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, f"vertex {self.candidates[k]}")
+        self.scene.refs[self.side] = rope[self.candidates[k]]
+        if self.stall.update(float(gaps[k]), self.dt):
+            return self.finish(Status.FAILURE, Condition.TIMEOUT, "could not reach the cord nearer the knot")
         return Status.RUNNING
 
 
@@ -1009,11 +1061,18 @@ class Tighten(Action):
             for s, g in self.goals.items():
                 scene.refs[s] = g
             if gap < 0.004 or self.stall.update(gap, self.dt):
-                if world.clamped:
-                    world.clamp([], "released for tightening")
-                self.phase, self.origin = "spread", {s: scene.hand(s) for s in sides}
-                self.stall.reset()
-                scene.rigid.update(sides)  # from now the criterion is the force itself, not the grip yielding
+                self.phase, self.opening = "release", 0
+            return Status.RUNNING
+        if self.phase == "release":  # the pinch opens over 0.2 s, then lets go
+            self.opening += 1
+            if world.clamped and self.opening * self.dt < 0.2:
+                world.soften_fixture(1.5)
+                return Status.RUNNING
+            if world.clamped:
+                world.clamp([], "released for tightening")
+            self.phase, self.origin = "spread", {s: scene.hand(s) for s in sides}
+            self.stall.reset()
+            scene.rigid.update(sides)  # from now the criterion is the force itself, not the grip yielding
             return Status.RUNNING
         forces = {s: world.grip_force(s) for s in sides}
         self.peak = max(self.peak, min(forces.values()))

@@ -238,7 +238,7 @@ class RopeWorld:
     releases: list[ReleaseRecord] = field(default_factory=list)
     fixture_events: list[FixtureEvent] = field(default_factory=list)
     _ring_now: np.ndarray | None = None
-    _forces: dict = field(default_factory=lambda: {"left": 0.0, "right": 0.0})
+    _forces: dict = field(default_factory=lambda: {"left": np.zeros(3), "right": np.zeros(3)})
     _forces_at: float = -1.0
 
     # ------------------------------------------------------------ building
@@ -300,11 +300,11 @@ class RopeWorld:
         if w.tray_radius > 0:  # the rim: a ring of capsules standing on the table top
             rr, hr = w.tray_radius + 0.5 * w.tray_height, 0.5 * w.tray_height
             ang = np.linspace(0.0, 2 * math.pi, 33)
+            ends = [(cx + rr * math.cos(a), cy + rr * math.sin(a)) for a in ang]
             tray_xml = "\n".join(
-                f'<geom name="tray{k}" type="capsule" fromto="{cx + rr * math.cos(a0):.6f} {cy + rr * math.sin(a0):.6f} '
-                f'{top + hr} {cx + rr * math.cos(a1):.6f} {cy + rr * math.sin(a1):.6f} {top + hr}" size="{hr}" '
-                f'rgba="0.55 0.44 0.33 1" contype="2" conaffinity="1" friction="{w.table_friction}"/>'
-                for k, (a0, a1) in enumerate(zip(ang[:-1], ang[1:])))
+                f'<geom name="tray{k}" type="capsule" fromto="{x0:.6f} {y0:.6f} {top + hr} {x1:.6f} {y1:.6f} '
+                f'{top + hr}" size="{hr}" rgba="0.55 0.44 0.33 1" contype="2" conaffinity="1" '
+                f'friction="{w.table_friction}"/>' for k, ((x0, y0), (x1, y1)) in enumerate(zip(ends[:-1], ends[1:])))
         xml = f"""
 <mujoco model="knotting">
   <option timestep="{w.timestep}" integrator="discrete" gravity="0 0 {-w.gravity}" density="{w.air_density}"
@@ -389,16 +389,24 @@ class RopeWorld:
         return out
 
     def grip_force(self, side: str) -> float:
-        """Force the hand's grasp constraint transmitted to the rope in the last physics step [N] (0 when the
-        hand is open): the cord's tension at that hand."""
+        """Magnitude of the force the cord exerts on the hand through its grasp in the last physics step [N]
+        (0 when the hand is open): the cord's tension at that hand."""
+        return float(np.linalg.norm(self.grip_vector(side)))
+
+    def grip_vector(self, side: str) -> np.ndarray:
+        """The force [N] (world frame) the cord exerts on the hand through its grasp (a hanging cord pulls down)."""
         if self._forces_at != self.data.time:
             self.refresh_grip_forces()
         return self._forces[side]
 
     def refresh_grip_forces(self) -> None:
-        """Read both hands' grasp forces from the constraint solver's last result (one scan of its rows)."""
+        """Read both hands' grasp forces from the constraint solver's last result (one scan of its rows).
+
+        A ``connect`` constraint's three rows are the world axes; their forces are
+        what the second body (the rope vertex) exerts on the first (the hand).
+        """
         self._forces_at = self.data.time
-        self._forces = {"left": 0.0, "right": 0.0}
+        self._forces = {"left": np.zeros(3), "right": np.zeros(3)}
         held = {self.grasp_eq[s][v]: s for s, v in self.held.items() if v is not None}
         if not held:
             return
@@ -407,7 +415,8 @@ class RopeWorld:
         ids = d.efc_id[equality]
         for eq, side in held.items():
             rows = equality[ids == eq]
-            self._forces[side] = float(np.linalg.norm(d.efc_force[rows])) if len(rows) else 0.0
+            if len(rows) == 3:
+                self._forces[side] = d.efc_force[rows].copy()
 
     def ring_vertices(self) -> np.ndarray:
         """The ring as placed last (closed polyline (k, 3)) [m]."""
@@ -467,6 +476,7 @@ class RopeWorld:
         """
         for v in self.clamped:
             self.data.eq_active[self.fixture_eq[v]] = 0
+        self._reset_fixture_stiffness()
         self.clamped = sorted(int(v) for v in vertices)
         if not self.clamped:
             self.fixture_events.append(FixtureEvent(self.time, (), None, reason or "released"))
@@ -496,6 +506,15 @@ class RopeWorld:
         self.fixture_events.append(FixtureEvent(self.time, tuple(self.clamped), tuple(float(c) for c in centre),
                                                 reason or "clamped"))
 
+    def soften_fixture(self, factor: float) -> None:
+        """Slacken the fixture's hold: its time constant grows by ``factor`` (a pinch opening gradually)."""
+        for v in self.clamped:
+            self.model.eq_solref[self.fixture_eq[v], 0] *= factor
+
+    def _reset_fixture_stiffness(self) -> None:
+        for e in self.fixture_eq:
+            self.model.eq_solref[e, 0] = self.spec.fixture_time
+
     def step(self, n: int = 1) -> None:
         """Advance the physics ``n`` steps."""
         mujoco.mj_step(self.model, self.data, n)
@@ -520,7 +539,7 @@ class RopeWorld:
             },
             "contact": {"solref": [w.time_constant, w.solref[1]], "solimp": list(w.solimp), "margin_m": w.margin},
             "table": {"center_m": [*w.table_center, w.table_height], "radius_m": w.table_radius,
-                      "friction": w.table_friction},
+                      "friction": w.table_friction, "tray_radius_m": w.tray_radius, "tray_height_m": w.tray_height},
             "ring": {"center_m": centre.tolist(), "radius_m": w.ring_radius, "tube_radius_m": w.ring_tube,
                      "segments": len(ring), "normal": _normal(ring).tolist()},
             "stand": {"from_m": self.stand[0].tolist(), "to_m": self.stand[1].tolist(), "radius_m": w.stand_radius},
@@ -541,20 +560,23 @@ def straighten_rest_shape(model: mujoco.MjModel) -> None:
     MuJoCo 4 takes a 1-D flex's rest curvature from the shape it is compiled
     in, so a cord laid out in a coil would behave like a coiled spring. MuJoCo
     has no attribute for a rod's rest shape, so this reaches into the compiled
-    model: ``flex_bending`` holds, after a count, one record of 10 numbers per
-    interior vertex (three vertex ids, -1, bending stiffness, 0, rest curvature
-    2 tan(phi/2), twist joint, twisting stiffness, rest twist), and the rest
+    model: ``flex_bending`` holds, for each flex (from ``flex_bendingadr``), a
+    count and then one record of 10 numbers per interior vertex (three vertex
+    ids, -1, bending stiffness, 0, rest curvature 2 tan(phi/2), twist joint,
+    twisting stiffness, rest twist), and the rest
     curvature is set to 0. ``tests/test_knot_physics.py`` checks the layout
     (a straight rod compiles with 0 there, a bent one relaxes to straight).
     """
     b = model.flex_bending
-    if b.size == 0:
-        return
-    count = int(round(b[0]))
-    if b.size != 1 + 10 * count:
-        raise RuntimeError(f"unexpected flex_bending layout ({b.size} numbers for {count} records): "
-                           "MuJoCo changed; see straighten_rest_shape")
-    b[1 + REST_CURVATURE::10] = 0.0
+    ends = list(model.flex_bendingadr[1:]) + [b.size]
+    for start, end in zip(model.flex_bendingadr, ends):
+        if end - start == 0:
+            continue
+        count = int(round(b[start]))
+        if end - start != 1 + 10 * count:
+            raise RuntimeError(f"unexpected flex_bending layout ({end - start} numbers for {count} records): "
+                               "MuJoCo changed; see straighten_rest_shape")
+        b[start + 1 + REST_CURVATURE:end:10] = 0.0
 
 
 def _normal(ring: np.ndarray) -> np.ndarray:

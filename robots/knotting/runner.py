@@ -211,16 +211,22 @@ class TieResult:
 
 
 def _nudge_once(step: str, log: EventLog, speed: float) -> Callable:
-    """Push the hand sideways (in the loop's plane, horizontally) during the first attempt of ``step``."""
-    def nudge(insertion) -> np.ndarray:
+    """During the first attempt of ``step``, push the hand out past the loop's rim and on through the loop's
+    plane there (a disturbance shoving the arm aside): the insertion misses."""
+    def nudge(insertion, x: np.ndarray, reference: np.ndarray) -> np.ndarray:
         if any(f.step == step for f in log.fallbacks):
-            return np.zeros(3)
+            return reference
         loop = insertion.last_loop
-        normal = loop.plane().normal
-        sideways = np.cross(normal, (0.0, 0.0, 1.0))
-        norm = float(np.linalg.norm(sideways))
-        sideways = sideways / norm if norm > 1e-9 else loop.plane().axis1
-        return speed * sideways
+        plane = loop.plane()
+        rel = x - plane.centroid
+        height = float(rel @ plane.normal)
+        out = rel - height * plane.normal
+        norm = float(np.linalg.norm(out))
+        out = out / norm if norm > 1e-9 else plane.axis1
+        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
+        ahead = -np.sign(height) * plane.normal if height != 0 else plane.normal  # toward the plane
+        push = ahead if norm > radius + 0.02 else out
+        return x + speed * push  # the push replaces the field's step
     return nudge
 
 
@@ -256,7 +262,7 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
     link0 = ring_passes(scene.world.rope(), scene.ring().vertices)[1]
     log = EventLog.empty()
     gamma = layout.hand_speed * layout.control_dt
-    nudge = {faults.miss: _nudge_once(faults.miss, log, 0.8 * gamma)} if faults.miss else None
+    nudge = {faults.miss: _nudge_once(faults.miss, log, gamma)} if faults.miss else None
     pull_limit = None
     if faults.loose:
         def pull_limit() -> float:

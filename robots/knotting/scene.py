@@ -164,6 +164,7 @@ class Clearances:
         table: Lowest rope vertex over the table top, minus the table height (touching: the rope radius).
         stand: Rope axis to the stand's post axis (touching: rope radius + post radius).
         self_distance_time: When the self-distance was smallest [s].
+        self_distance_step: The step running then ("" when none).
     """
 
     self_distance: float = float("inf")
@@ -172,6 +173,7 @@ class Clearances:
     table: float = float("inf")
     stand: float = float("inf")
     self_distance_time: float = 0.0
+    self_distance_step: str = ""
 
 
 @dataclass
@@ -218,9 +220,10 @@ class KnotScene:
     hooks: list[Callable[[KnotScene], None]] = field(default_factory=list)
 
     @classmethod
-    def create(cls, spec: SceneSpec = SceneSpec(), rope: RopeSpec = RopeSpec(), world: WorldSpec = WorldSpec(),
+    def create(cls, spec: SceneSpec | None = None, rope: RopeSpec | None = None, world: WorldSpec | None = None,
                robot=None, ring_provider: Callable[[int], Loop] | None = None) -> KnotScene:
-        """Build the world and place the robot's hands: the left at its hold, the right at Rf."""
+        """Build the world and place the robot's hands: the left at its hold, the right above Rf."""
+        spec, rope, world = spec or SceneSpec(), rope or RopeSpec(), world or WorldSpec()
         if robot is None:
             from robots import load_nao
 
@@ -292,24 +295,22 @@ class KnotScene:
         return stretch, d / max(float(np.linalg.norm(d)), 1e-12)
 
     def yield_to_tension(self, side: str, hand: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """A force-limited grip: when the cord pulls on the hand harder than ``spec.grip_limit`` [N], the hand
-        does not move further along the pull and gives way toward the cord by ``grip_compliance`` [m/N] per
-        newton over the limit (it still moves across the pull). Hands in ``rigid`` (an insertion following the
-        field, a tightening whose criterion is the force itself) keep to their path."""
+        """A force-limited grip: when the cord pulls (or pushes) the hand harder than ``spec.grip_limit`` [N],
+        the hand makes no further headway against that force and gives way along it by ``grip_compliance``
+        [m/N] per newton over the limit (it still moves across it). Hands in ``rigid`` (a tightening, whose
+        criterion is the force itself) keep to their path."""
         if side in self.rigid or self.world.held[side] is None:
             return target
-        force = self.world.grip_force(side)
-        if force <= self.spec.grip_limit:
+        force = self.world.grip_vector(side)
+        magnitude = float(np.linalg.norm(force))
+        if magnitude <= self.spec.grip_limit:
             return target
-        t = self.tension(side)
-        if t is None:
-            return target
-        pull = t[1]  # from the cord toward the hand: the way the hand pulls
+        along = force / magnitude  # the way the cord pushes the hand
         step = target - hand
-        along = float(step @ pull)
-        if along > 0:
-            target = target - along * pull
-        return target - self.spec.grip_compliance * (force - self.spec.grip_limit) * pull
+        against = float(step @ along)
+        if against < 0:
+            target = target - against * along
+        return target + self.spec.grip_compliance * (magnitude - self.spec.grip_limit) * along
 
     def above_table(self, point: np.ndarray) -> np.ndarray:
         """``point`` with its height raised to the table top plus the rope's radius where it is over the table."""
@@ -396,6 +397,8 @@ class KnotScene:
         d = rope_self_distance(rope)
         if d < c.self_distance:
             c.self_distance, c.self_distance_time = d, self.time
+            active = self.active
+            c.self_distance_step = "" if active is None else f"{active.step} {active.action}"
         c.ring = min(c.ring, polyline_distance(rope, ring, closed_b=True))
         w = self.world.spec
         cx, cy = w.table_center

@@ -56,13 +56,13 @@ from .actions import (
     HoldCrossing,
     Insertion,
     Recover,
+    Regrip,
     Release,
     Retrace,
     Tighten,
     TurnBase,
     Twist,
     fixed_point,
-    knot_core,
     plan_pass,
 )
 from .events import Condition, EventLog, Fallback, Target
@@ -149,8 +149,9 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             grasp = Grasp(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf")
             insert = Insertion("3 insert Rf through ring", scene, "3", "right", log, end="Rf", target=Target.RING,
                                hysteresis=tune.ring_hysteresis, nudge=nudge.get("3"))
-            steps.append(Recover("2-3 (re-grasp if dropped)", _sequence("2,3", grasp, insertion_with_retry("3", insert)),
-                                 log, scene, Fallback.REGRASP, {Condition.ROPE_DROPPED}, tune.regrasps))
+            pair = _sequence("2,3", grasp, insertion_with_retry("3", insert))
+            steps.append(Recover("2-3 (re-grasp if dropped)", pair, log, scene, Fallback.REGRASP,
+                                 {Condition.ROPE_DROPPED}, tune.regrasps))
         elif step == 3:
             continue  # inside the 2-3 fallback
         elif step == 4:
@@ -205,7 +206,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 descend=0.0 if again else tune.descend,
                 approach=tune.rope_approach_again if again else tune.rope_approach, hysteresis=tune.rope_hysteresis,
                 rim=tune.rim_again if again else tune.rim, rim_side="away" if again else "hand",
-                rigid_staging=not again, params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
+                patience=0.3 if again else 1.0,
+                params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"), draw=tune.draw,
                 nudge=nudge.get(name))
             children = []
@@ -248,25 +250,10 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 Release(f"{name} release R0", scene, "9", "right", log, away=(0.0, 0.0, tune.backoff_up),
                         choose=lambda scene, memo=inserter: memo["from"])))
         elif step == 10:
-            def near_knot(end: str):
-                """The vertex ``grasp_inset`` outside the knot's core on ``end``'s side (a re-grasp nearer)."""
-                def choose(scene):
-                    core = knot_core(scene.world.rope(), 2 * scene.world.rope_spec.radius)
-                    if core is None:
-                        return None
-                    if end == "R0":
-                        return max(core[0] - tune.grasp_inset, 0)
-                    return min(core[1] + tune.grasp_inset, scene.world.vertices - 1)
-                return choose
-
             regrip = _sequence(
                 f"{name} re-grasp nearer",
-                Release(f"{name} release Rf to re-grasp", scene, "10", "right", log, choose=holder_of("Rf", "right")),
-                Grasp(f"{name} re-grasp Rf nearer", scene, "10", "right", log, target="Rf", vertex_of=near_knot("Rf"),
-                      reach=tune.reach, base=approach, ride=False, choose=free_arm("right")),
-                Release(f"{name} release R0 to re-grasp", scene, "10", "left", log, choose=holder_of("R0", "left")),
-                Grasp(f"{name} re-grasp R0 nearer", scene, "10", "left", log, target="R0", vertex_of=near_knot("R0"),
-                      reach=tune.reach, base=approach, ride=False, choose=free_arm("left")))
+                Regrip(f"{name} re-grasp Rf nearer", scene, "10", "right", log, end="Rf", inset=tune.grasp_inset),
+                Regrip(f"{name} re-grasp R0 nearer", scene, "10", "left", log, end="R0", inset=tune.grasp_inset))
             tighten = Tighten(f"{name} tighten", scene, "10", "both", log, tension=tune.tension,
                               speed=tune.pull_speed, limit=pull_limit or tune.pull_limit, timeout=30.0)
             retry = py_trees.composites.Selector(f"{name} loose?", memory=True, children=[

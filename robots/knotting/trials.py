@@ -13,7 +13,7 @@ Distributions (independent; ``U(a, b)`` uniform), around the defaults of
 
 A trial is a pure function of (knot, disturbance, batch seed, trial index):
 the same rows come back from any scheduler. The identification's closures
-and a disturbance's phase use the trial's own seed.
+use the trial's own seed.
 """
 
 from __future__ import annotations
@@ -73,7 +73,8 @@ def randomised(knot: str, seed: int, trial: int) -> Layout:
     holds = tuple(tuple(float(v) for v in rng.uniform(-0.01, 0.01, size=3)) for _ in range(2))
     tray = eye + r.radius + 0.5 * w.margin
     table = tray + w.tray_height + 0.002
-    scene = replace(s, rope_length=float(length), ring_center=tuple(float(v) for v in np.asarray(s.ring_center) + shift),
+    centre = tuple(float(v) for v in np.asarray(s.ring_center) + shift)
+    scene = replace(s, rope_length=float(length), ring_center=centre,
                     ring_normal=tuple(float(v) for v in normal), coil_radius=float(eye), hold_shift=holds,
                     base_clearance=float(table + ROBOT_CLEARANCE))
     world = replace(w, tray_radius=float(tray), table_radius=float(table))
