@@ -976,6 +976,7 @@ class Regrip(Action):
         self.side = next((s for s, v in world.held.items() if v is not None and
                           (v < world.vertices // 2) == (self.end == "R0")), None)
         self.candidates: list[int] = []
+        self.widened = False
         self.stall = Stall(self.patience, 5e-4)
         if self.side is None:
             return
@@ -1008,7 +1009,13 @@ class Regrip(Action):
             return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, f"vertex {self.candidates[k]}")
         self.scene.refs[self.side] = rope[self.candidates[k]]
         if self.stall.update(float(gaps[k]), self.dt):
-            return self.finish(Status.FAILURE, Condition.TIMEOUT, "could not reach the cord nearer the knot")
+            if self.widened:
+                return self.finish(Status.FAILURE, Condition.TIMEOUT, "could not take hold of the cord again")
+            # nothing nearer the knot came within reach: take the cord anywhere on this side of the knot
+            self.widened = True
+            end = 0 if self.end == "R0" else world.vertices - 1
+            step = 1 if self.candidates[0] > end else -1
+            self.candidates = list(range(end, self.candidates[0] + step, step))
         return Status.RUNNING
 
 

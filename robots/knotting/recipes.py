@@ -75,7 +75,7 @@ class Tuning:
     draw: float = 0.04
     lower_to: float = 0.06
     drop_at: tuple[float, float] = (0.11, 0.0)
-    tension: float = 1.0
+    tension: float = 0.6
     pull_speed: float = 0.04
     pull_limit: float = 0.25
     regrasps: int = 3

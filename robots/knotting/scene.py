@@ -58,6 +58,7 @@ class SceneSpec:
         hold_offset: Half the distance between the holding hands (along the robot's y) [m].
         hold_shift: Offsets of the left and right hold points [m] (the trial randomisation moves them).
         lift_clearance: Height above the ring at which a lifted end passes over its centre [m].
+        handover: Where (torso frame x, y) [m] step 4 hands Rf from one hand to the other.
         control_dt: Control tick [s].
         hand_speed: Largest hand speed [m/s].
         base_speed: Largest base speed [m/s].
@@ -82,6 +83,7 @@ class SceneSpec:
     hold_offset: float = 0.06
     hold_shift: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     lift_clearance: float = 0.03
+    handover: tuple[float, float] = (0.14, 0.0)
     control_dt: float = 0.02
     hand_speed: float = 0.08
     base_speed: float = 0.1

@@ -62,7 +62,6 @@ from .actions import (
     Tighten,
     TurnBase,
     Twist,
-    fixed_point,
     plan_pass,
 )
 from .events import Condition, EventLog, Fallback, Target
@@ -83,11 +82,39 @@ def free_arm(fallback: str) -> Callable[[KnotScene], str]:
     return choose
 
 
+def _turned(scene: KnotScene, offset) -> np.ndarray:
+    """``offset`` [m] given in the start heading, turned with the robot's heading now."""
+    yaw = scene.robot.base_pose.yaw
+    c, s = np.cos(yaw), np.sin(yaw)
+    o = np.asarray(offset, float)
+    return np.array([c * o[0] - s * o[1], s * o[0] + c * o[1], o[2]])
+
+
 def above_ring(scene: KnotScene, side: str) -> np.ndarray:
     """Above the ring's centre as it is now, a little toward ``side``'s hold (a lifted end goes through here)."""
     ring = scene.ring().plane()
     x = scene.spec.above_ring(side)
-    return ring.centroid + (np.asarray(x) - np.asarray(scene.spec.ring_center))
+    return ring.centroid + _turned(scene, np.asarray(x) - np.asarray(scene.spec.ring_center))
+
+
+def handover_point(scene: KnotScene, side: str) -> np.ndarray:
+    """Where one hand hands an end to the other: in front of the robot's middle (where both arms reach), a
+    ``lift_clearance`` above the ring."""
+    tune_x, tune_y = scene.spec.handover
+    point = scene.robot.to_world(np.array([[tune_x, tune_y, 0.0]]))[0]
+    point[2] = scene.ring().plane().centroid[2] + scene.spec.lift_clearance
+    return point
+
+
+def hold_point(which: str):
+    """``which`` hand's hold before step 6: above the ring as it is now, to that hand's side of the robot as it
+    stands now (the layout's ``hold`` turned with the robot's heading)."""
+    def point(scene: KnotScene, side: str) -> np.ndarray:
+        spec = scene.spec
+        centre = np.asarray(spec.ring_center, float)
+        ring = scene.ring().plane().centroid
+        return np.r_[ring[:2], centre[2]] + _turned(scene, np.asarray(spec.hold(which), float) - centre)
+    return point
 
 
 def below_ring(scene: KnotScene, side: str) -> np.ndarray:
@@ -129,8 +156,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     steps: list[py_trees.behaviour.Behaviour] = []
     count: dict[int, int] = {}
     plan: dict[str, object] = {}  # the pass direction planned at the first step 7
-    hold_l = fixed_point(spec.hold("left"))
-    hold_r = fixed_point(spec.hold("right"))
+    hold_l = hold_point("left")
+    hold_r = hold_point("right")
 
     def label(step: int) -> str:
         count[step] = count.get(step, 0) + 1
@@ -146,7 +173,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             continue
         name = label(step)
         if step == 2:
-            grasp = Grasp(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf")
+            grasp = Grasp(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf", reach=tune.reach,
+                          base=approach)
             insert = Insertion("3 insert Rf through ring", scene, "3", "right", log, end="Rf", target=Target.RING,
                                hysteresis=tune.ring_hysteresis, nudge=nudge.get("3"))
             pair = _sequence("2,3", grasp, insertion_with_retry("3", insert))
@@ -157,11 +185,12 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
         elif step == 4:
             steps.append(_sequence(
                 "4 hand-over Rf",
+                Carry(f"{name} bring Rf to arm 1", scene, "4", "right", log, end="Rf", via=(handover_point,)),
                 Grasp(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=(hold_l,)),
                 Release(f"{name} release Rf (arm 2)", scene, "4", "right", log, away=tune.backoff_4)))
         elif step == 5:
-            steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0",
-                               via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r)))
+            steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0", reach=tune.reach,
+                               base=approach, via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r)))
         elif step == 6:
             build = py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
                 TurnBase(f"{name}.1 turn base", scene, "6.1", "base", log, approach=approach,
