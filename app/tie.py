@@ -103,6 +103,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="for --trials: 'processes' (default, a local process pool), 'local' (this process) "
                              "or a Dask address tcp://HOST:PORT")
     parser.add_argument("--workers", type=_trials, default=None, help="processes for --scheduler processes")
+    parser.add_argument("--first-trial", type=_seed, default=0, metavar="K",
+                        help="for --trials: index of the first trial (a batch split into chunks: K, K+1, ...)")
     parser.add_argument("--out", default="./trials", metavar="DIR", help="for --trials: output folder (./trials)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -188,7 +190,8 @@ def _run_trials(args: argparse.Namespace, knots: list[str], disturbances: list[s
         out = prepare_dir(args.out)
     except (ValueError, OSError) as error:
         return _error(str(error))
-    tasks = [TrialTask(k, d, args.seed, i, max_time=args.max_time) for k in knots for d in disturbances
+    first = args.first_trial
+    tasks = [TrialTask(k, d, args.seed, first + i, max_time=args.max_time) for k in knots for d in disturbances
              for i in range(args.trials)]
     started = time.perf_counter()
     try:
