@@ -87,12 +87,41 @@ def test_open_rope_is_closed_far_away():
 
 
 def test_topoly_agrees_on_trefoil():
-    pytest.importorskip("topoly")
-    from robots.knotting.identify import topoly_name
+    topoly = pytest.importorskip("topoly")  # the test oracle (the test extra installs it)
 
     t = np.linspace(0, 2 * np.pi, 120, endpoint=False)
     trefoil = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], 1)
-    assert topoly_name(trefoil, closed=True) == "3_1"
+    assert topoly.alexander(trefoil.tolist(), closure=topoly.Closure.CLOSED) == "3_1"
+    assert identify(trefoil, closed=True).name == "3_1"
+
+
+def test_exact_and_fast_polynomials_agree():
+    from robots.knotting.identify import _alexander_rows, _normalise, _polynomial, _polynomial_exact, crossings
+
+    rng = np.random.default_rng(4)
+    for name in ("3_1", "4_1", "5_2", "7_3"):
+        curve = braid_closure(*BRAIDS[name])
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rows = _alexander_rows(crossings(curve, q))
+        assert _normalise(_polynomial(rows)) == _normalise(_polynomial_exact(rows))
+
+
+def test_certainty_is_high_for_a_tight_knot_and_low_for_a_loose_one():
+    from robots.knotting.identify import identify_open
+
+    t = np.linspace(0.0, 2 * np.pi, 90, endpoint=False)
+    core = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], axis=1)
+    opened = np.roll(core, -int(np.argmax(core[:, 2])) - 1, axis=0)
+    up = np.array([0.0, 0.0, 1.0])
+    tight = np.vstack([opened[0] + np.linspace(6, 0.2, 15)[:, None] * up, opened,
+                       opened[-1] + np.linspace(0.2, 6, 15)[:, None] * up])
+    loose = opened[5:-5]  # short tails inside the knot's extent
+    a, b = identify_open(tight, seed=1), identify_open(loose, seed=1)
+    assert a.name == "3_1" and a.certainty >= 0.8
+    assert b.certainty < a.certainty
+    assert identify_open(tight, seed=1) == a  # seeded: the same closures give the same answer
+    with pytest.raises(ValueError, match="tries"):
+        identify_open(tight, tries=0)
 
 
 def test_tangent_closure_and_ring_passes():

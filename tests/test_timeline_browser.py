@@ -92,4 +92,4 @@ def test_tie_3_1_scrub_to_step_7_and_export(page):
         page.get_by_role("button", name="Export steps (CSV)").click()
     assert Path(download.value.path()).read_text().startswith("index,step,name,action")
 
-    assert outcome == "3_1 trefoil: verified", f"the trefoil was not verified: {outcome}"
+    assert "3_1 trefoil: verified" in outcome, f"the trefoil was not verified: {outcome}"

@@ -15,10 +15,17 @@ from app.timeline.panel import NO_STEP, add_timeline_panel  # noqa: E402
 from app.timeline.recording import Recording  # noqa: E402
 
 
+class FakeCamera:
+    def __init__(self) -> None:
+        self.position = (0.6, -0.5, 0.6)
+        self.look_at = (0.15, 0.0, 0.4)
+
+
 class FakeClient:
     def __init__(self) -> None:
         self.notes: list[tuple[str, str]] = []
         self.files: dict[str, bytes] = {}
+        self.camera = FakeCamera()
 
     def add_notification(self, title, body, **kw):
         self.notes.append((title, body))
@@ -44,8 +51,20 @@ def server():
 @pytest.fixture(scope="module")
 def panel(server, robot):
     poses: list[np.ndarray] = []
-    p = add_timeline_panel(server, robot, set_robot_q=lambda q: poses.append(np.array(q)))
-    p.poses = poses
+    shown: list[bool] = []
+    interactive_q = robot.neutral() + 0.05
+    p = add_timeline_panel(server, robot, set_robot_q=lambda q: poses.append(np.array(q)),
+                           show_interactive=shown.append, interactive_q=lambda: interactive_q)
+    p.poses, p.shown, p.interactive_q = poses, shown, interactive_q
+    live: list[bool] = []
+    p.live_frames = live
+    original = p._on_progress
+
+    def progress(fraction, text):
+        original(fraction, text)
+        live.append(p.scene.visible and p.runner.busy)
+
+    p.runner._on_progress = progress
     p.autoplay.value = False
     p.knot.value = "0_1 unknot"
     client = FakeClient()
@@ -73,12 +92,14 @@ def test_selecting_a_recipe_shows_its_steps(panel):
 def test_the_unknot_run_is_verified_and_lists_its_steps(panel):
     rec = panel.recording
     assert rec.success and rec.knot == "0_1"
-    assert "0_1 unknot: verified" in panel.badge.content
+    assert "0_1 unknot: verified (certainty" in panel.badge.content and "VERIFIED" in panel.badge.content
+    assert all(ord(c) < 0x2190 or c in "·" for c in panel.badge.content), panel.badge.content  # no emoji
     assert [r.step for r in rec.rows][:2] == ["2", "3"]
     assert rec.rows[1].label == "3 Arms 1, 2 insert Rf through the anchoring ring"
     assert rec.rows[1].condition == "passed through, |B| dropped"
     assert rec.derived == ()  # every tick recorded: nothing derived
-    assert rec.control_dt == pytest.approx(0.01)
+    assert rec.control_dt == pytest.approx(0.02)
+    assert rec.certainty == 1.0 and rec.physics["gravity_m_s2"] == [0.0, 0.0, -9.81]
     assert abs(len(rec) - rec.duration / rec.control_dt) <= 1.5  # one sample per control tick
 
 
@@ -104,7 +125,7 @@ def test_scrubbing_to_each_step_shows_its_step_robot_and_rope(panel, server):
         assert "running" in panel.tree.content
     panel.seek(rec.duration)
     panel.player.wait()
-    assert "✔ knot 0_1: success" in panel.tree.content
+    assert "+ knot 0_1: success" in panel.tree.content
 
 
 def test_tick_and_step_buttons(panel):
@@ -214,7 +235,7 @@ def test_a_plain_knotting_export_replays_with_derived_states(panel):
     data = panel.recording.to_export()
     del data["timeline"]
     plain = Recording.from_export(data)
-    assert plain.derived and "grasps inferred" in plain.derived[-1]
+    assert plain.derived and "grasps and the fixture from the export's events" in plain.derived[-1]
     full = panel.recording
     for t in [r.end - 0.02 for r in full.rows if r.duration > 0.1] + [full.duration]:
         a, b = full.state_at(t), plain.state_at(t)
@@ -248,3 +269,61 @@ def test_a_run_can_be_cancelled_and_the_kept_run_stays(panel):
     assert client.notes[-1][0] == "Run stopped"
     panel.knot.value = "0_1 unknot"
     assert panel.recording is panel.runner.cached(panel.settings()) is not None
+
+
+def test_the_run_was_shown_live_while_it_went_on(panel):
+    assert any(panel.live_frames), "no live frame of the run was drawn"
+
+
+def test_the_knot_scene_hides_the_interactive_loop_and_leaving_it_restores_the_robot(panel):
+    panel.show_scene.value = True
+    panel.player.wait(panel.seek(2.0))
+    assert panel.scene.visible and panel.shown[-1] is False  # interactive loop, gizmos, field lines hidden
+    assert panel._robot_moved
+    panel.show_scene.value = False
+    assert not panel.scene.visible and panel.shown[-1] is True  # and back
+    np.testing.assert_allclose(panel.poses[-1], panel.interactive_q)  # the interactive robot is back
+    root = panel.server.scene.get_handle_by_name("/robot")
+    if root is not None:
+        position, _ = panel.robot.root_placement()
+        np.testing.assert_allclose(root.position, position, atol=1e-9)
+    panel.show_scene.value = True
+    assert panel.scene.visible and panel.shown[-1] is False
+
+
+def test_frame_the_knot_points_the_camera_at_the_rope(panel):
+    client = FakeClient()
+    panel.player.wait(panel.seek(panel.recording.duration))
+    panel.frame_knot(client)
+    rope = panel.recording.state_at(panel.recording.duration).rope
+    centre = 0.5 * (rope.min(axis=0) + rope.max(axis=0))
+    np.testing.assert_allclose(client.camera.look_at, centre, atol=1e-9)
+    assert 0.1 < np.linalg.norm(np.asarray(client.camera.position) - centre) < 1.5
+
+
+def test_the_view_turns_with_the_base(panel, monkeypatch):
+    client = FakeClient()
+    monkeypatch.setattr(panel.server, "get_clients", lambda: {0: client})
+    state = panel.recording.state_at(1.0)
+    panel._camera_yaw = None
+    panel._follow_camera(state)  # remembers the heading
+    before = np.asarray(client.camera.position, float)
+    turned = type(state)(**{**state.__dict__, "base": (state.base[0], state.base[1], state.base[2] + np.pi)})
+    panel._follow_camera(turned)
+    centre = 0.5 * (state.hands["left"] + state.hands["right"])
+    after = np.asarray(client.camera.position, float)
+    # turned by pi about the hands: the camera is now on the other side, as far away and as high
+    np.testing.assert_allclose(np.linalg.norm((after - centre)[:2]), np.linalg.norm((before - centre)[:2]))
+    np.testing.assert_allclose(after[2], before[2])
+    np.testing.assert_allclose((after - centre)[:2], -(before - centre)[:2], atol=1e-9)
+    np.testing.assert_allclose(client.camera.look_at, centre)
+
+
+def test_the_run_json_has_format_and_units(panel):
+    data = panel.recording.to_export()
+    assert data["format"] == "knotfield.knot" and data["version"] == 2
+    assert data["units"]["time"] == "s" and data["units"]["force"] == "N"
+    assert data["timeline"]["format"] == "knotfield.timeline" and data["timeline"]["version"] == 2
+    bad = dict(data, format="something.else")
+    with pytest.raises(ValueError, match="export.format"):
+        Recording.from_export(bad)

@@ -129,8 +129,10 @@ class Capture:
         for name in statuses[-1]:
             if name not in self.nodes:
                 self.nodes.append(name)
+        # the same for the running insertion's target: sample k shows the step tick k + 1 runs
+        shifted = self.targets[1:] + [None]
         targets, last = [], None
-        for rope, target in zip(self.rope, self.targets):
+        for rope, target in zip(self.rope, shifted):
             if target is None:
                 last = None
                 targets.append(None)

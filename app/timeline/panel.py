@@ -335,6 +335,7 @@ class TimelinePanel:
                 raise ValueError(f"joint names unknown to this robot: {', '.join(unknown[:5])}")
         self.player.pause()
         self._set_recording(recording)
+        self._shown_step, self._shown_codes = (), ()  # redraw the step table and the tree for it
         self.settings_of_recording = settings
         self.player.duration = recording.duration
         self.time.max = max(recording.duration, 0.01)

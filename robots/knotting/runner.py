@@ -110,6 +110,9 @@ class TieResult:
         tree_text: The tree rendered as text at the end.
         tree_nodes: ``(depth, name)`` of every tree node.
         status_log: Node statuses, one dict per control tick.
+        timing: Wall time [s] spent in the behaviour tree's ticks (``tree_s``), in the control tick's own work
+            (references, IK, measurements: ``control_s``), in MuJoCo's steps (``physics_s``), in the
+            ``on_tick`` callback (``callback_s``) and in the identification (``identify_s``).
     """
 
     knot: str
@@ -130,6 +133,7 @@ class TieResult:
     tree_nodes: list[tuple[int, str]]
     disturbance: Disturbance | None = None
     status_log: list[dict[str, str]] = field(default_factory=list)
+    timing: dict[str, float] = field(default_factory=dict)
 
     @property
     def steps(self) -> list[StepRecord]:
@@ -273,10 +277,14 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
     dropped = faults.drop_at is None
     status_log: list[dict[str, str]] = []
     status = Status.RUNNING
+    tree_s = advance_s = callback_s = 0.0
+    clock = _time.perf_counter
     while scene.time < max_time:
+        started = clock()
         root.tick_once()
         status = root.status
         status_log.append(statuses())
+        tree_s += clock() - started
         if status != Status.RUNNING:
             break
         if not dropped:
@@ -285,11 +293,18 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
                     and scene.time - active.started > faults.drop_at:
                 scene.world.release(active.arm)
                 dropped = True
+        started = clock()
         scene.advance()
+        advance_s += clock() - started
         if on_tick is not None:
+            started = clock()
             on_tick(scene, status_log[-1])
+            callback_s += clock() - started
     final = scene.world.rope()
+    started = clock()
     identity = identify_open(final, tries=closures, seed=seed)
+    timing = {"tree_s": tree_s, "control_s": advance_s - scene.physics_seconds, "physics_s": scene.physics_seconds,
+              "callback_s": callback_s, "identify_s": clock() - started}
     finished = status == Status.SUCCESS
     success = finished and identity.is_certainly(rcp.knot)
     failed_step, reason = None, ""
@@ -310,7 +325,7 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
     link = (link0, ring_passes(final, scene.ring().vertices)[1])
     return TieResult(rcp.knot, identity, success, log, failed_step, reason, scene.time,
                      _time.perf_counter() - wall, scene.stretch_max, scene.ik_error_max, scene.clearances,
-                     scene.yaw_rate_max, link, scene, render(root), structure(root), disturb, status_log)
+                     scene.yaw_rate_max, link, scene, render(root), structure(root), disturb, status_log, timing)
 
 
 def write_export(result: TieResult, path: str) -> None:

@@ -22,6 +22,7 @@ Every control tick (``control_dt`` [s]) the actions write hand references
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -220,6 +221,7 @@ class KnotScene:
     rope_log: list[np.ndarray] = field(default_factory=list)
     rope_every: int = 12
     hooks: list[Callable[[KnotScene], None]] = field(default_factory=list)
+    physics_seconds: float = 0.0  # wall time spent in MuJoCo's steps [s] (the bench's profile of the tick)
 
     @classmethod
     def create(cls, spec: SceneSpec | None = None, rope: RopeSpec | None = None, world: WorldSpec | None = None,
@@ -379,7 +381,9 @@ class KnotScene:
             f = k / substeps
             for side in HANDS:
                 self.world.data.mocap_pos[self.world.hand_mocap[side]] = before[side] + f * (after[side] - before[side])
+            started = time.perf_counter()
             self.world.step(1)
+            self.physics_seconds += time.perf_counter() - started
         self.tick += 1
         self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
         self._measure(ring_now)

@@ -1,0 +1,146 @@
+"""The knotting world's physics and the knotting package's parts, without a whole knot."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from robots.knotting.rope import RopeSpec, RopeWorld, WorldSpec, ring_polyline, straighten_rest_shape
+
+
+def _rod(points, gravity=0.0):
+    vs = " ".join(f"{v:.6f}" for v in np.asarray(points).ravel())
+    el = " ".join(f"{i} {i + 1}" for i in range(len(points) - 1))
+    xml = f"""<mujoco><option timestep="0.002" integrator="discrete" gravity="0 0 {-gravity}"/><worldbody>
+      <flexcomp name="r" type="direct" dim="1" radius="0.004" mass="0.02" point="{vs}" element="{el}">
+        <edge equality="true"/><elasticity young="3e5" poisson="0.3" damping="0.004"/></flexcomp>
+      </worldbody></mujoco>"""
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+def _turning(points):
+    d = np.diff(points, axis=0)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.arccos(np.clip(np.sum(d[:-1] * d[1:], axis=1), -1, 1))
+
+
+def test_a_cord_compiled_bent_is_straight_at_rest():
+    """MuJoCo takes a rod's rest curvature from its compiled shape; the world straightens it (a soft cord has no
+    memory of the coil it lay in)."""
+    t = np.linspace(0.0, 2.0, 12)
+    arc = np.stack([0.1 * np.cos(t), 0.1 * np.sin(t), np.zeros_like(t)], axis=1)
+    model = _rod(arc)
+    start = model.flex_bendingadr[0]
+    rest = model.flex_bending[start + 1 + 6::10]
+    assert np.all(rest > 0.1)  # compiled bent: MuJoCo's rest curvature 2 tan(phi/2)
+    straighten_rest_shape(model)
+    assert np.all(model.flex_bending[start + 1 + 6::10] == 0.0)
+    data = mujoco.MjData(model)
+    before = _turning(data.flexvert_xpos.copy() if data.flexvert_xpos.any() else arc)
+    for _ in range(2000):  # no gravity, no contact: the bent rod relaxes toward straight
+        mujoco.mj_step(model, data)
+    after = _turning(data.flexvert_xpos)
+    assert after.mean() < 0.3 * before.mean()
+
+
+def test_straight_compiled_rods_are_left_alone():
+    line = np.stack([np.linspace(0, 0.2, 8), np.zeros(8), np.zeros(8)], axis=1)
+    model = _rod(line)
+    before = model.flex_bending.copy()
+    straighten_rest_shape(model)
+    np.testing.assert_array_equal(model.flex_bending, before)
+
+
+def test_the_coiled_cord_lies_still_in_its_tray():
+    from robots.knotting.scene import SceneSpec, initial_rope
+
+    spec, world, rope = SceneSpec(), WorldSpec(), RopeSpec()
+    points = initial_rope(spec, world, rope)
+    ring = ring_polyline(spec.ring_center, spec.ring_normal, world.ring_radius, world.ring_segments)
+    w = RopeWorld.build(points, ring, rope, world, {"left": np.array([0.15, 0.06, 0.55]),
+                                                     "right": np.array([0.15, -0.06, 0.55])})
+    assert w.physics()["gravity_m_s2"] == [0.0, 0.0, -world.gravity]
+    w.step(1500)  # 3 s
+    moved = np.linalg.norm(w.rope() - points, axis=1)
+    assert moved.max() < 0.02  # it settles against the rim; it does not spring off the table
+    assert w.rope()[:, 2].min() > world.table_height  # on the table, not through it
+    assert math.isclose(float(np.sum(np.linalg.norm(np.diff(w.rope(), axis=0), axis=1))), w.length, rel_tol=0.02)
+
+
+def test_the_rope_parameters_are_those_of_a_soft_cord():
+    r = RopeSpec()
+    assert 0.03 <= r.linear_density <= 0.05  # kg/m, an 8 mm cotton cord
+    assert 0.03 <= r.bending_length() <= 0.1  # m: droops within centimetres
+    assert r.twisting_stiffness < r.bending_stiffness
+
+
+def test_the_insertion_controller_grows_its_buffers_instead_of_allocating_max_steps():
+    import field
+
+    controller = field.InsertionController(field.InsertionParams(1.0, 1.0, 0.001), max_steps=None)
+    assert len(controller._path) < 100  # no 10**9-step buffers (private: the allocation is the point)
+    loop = field.Loop(ring_polyline((0, 0, 0), (0, 0, 1), 0.05))
+    x = np.array([0.0, 0.0, -0.12])
+    steps = 0
+    while (ref := controller.step(x, loop)) is not None:
+        x, steps = ref, steps + 1
+    assert controller.stop_reason is field.StopReason.FIELD_PEAK and steps > 64  # grew past its first buffer
+    assert len(controller._path) < 4 * steps
+    limited = field.InsertionController(field.InsertionParams(1.0, 1.0, 0.002), max_steps=10)
+    x = np.array([0.0, 0.0, -0.08])
+    while (ref := limited.step(x, loop)) is not None:
+        x = ref
+    assert limited.stop_reason is field.StopReason.MAX_STEPS
+
+
+def test_one_stall_rule():
+    from robots.knotting.actions import Stall
+
+    stall = Stall(patience=0.1, min_progress=0.001)
+    assert not any(stall.update(gap, 0.02) for gap in (0.05, 0.04, 0.03, 0.02))  # getting closer
+    assert [stall.update(0.02, 0.02) for _ in range(6)][-1]  # no progress for > 0.1 s
+
+
+def test_an_interrupted_action_cleans_up_in_terminate():
+    from robots import load_nao
+    from robots.knotting.actions import Tighten
+    from robots.knotting.events import EventLog
+    from robots.knotting.scene import KnotScene
+
+    scene = KnotScene.create(robot=load_nao())
+    log = EventLog.empty()
+    action = Tighten("tighten", scene, "10", "both", log)
+    action.tick_once()  # both hands are open: it fails at once, and cleans up
+    assert action.status == Status.FAILURE and scene.active is None
+    scene.world.set_hand("left", scene.world.rope()[0], 0.0)
+    scene.world.grasp("left", 0)
+    scene.world.set_hand("right", scene.world.rope()[-1], 0.0)
+    scene.world.grasp("right", scene.world.vertices - 1)
+    action.tick_once()
+    assert action.status == Status.RUNNING and scene.active is not None and scene.active.action == "tighten"
+    action.phase = "spread"  # as after the fixture let go: the hands are rigid while the force is the criterion
+    action.origin = {s: scene.hand(s) for s in ("left", "right")}
+    scene.rigid.update(("left", "right"))
+    action.stop(Status.INVALID)  # a parent interrupts it
+    assert scene.rigid == set() and scene.active is None
+
+
+def test_two_point_closures_agree_with_topoly_on_a_tight_trefoil():
+    topoly = pytest.importorskip("topoly")
+    from robots.knotting.identify import identify_open
+
+    t = np.linspace(0.0, 2 * np.pi, 90, endpoint=False)
+    core = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], axis=1)
+    cut = int(np.argmax(core[:, 2]))  # open the trefoil at its top and pull both tails straight up, far
+    open_core = np.roll(core, -cut - 1, axis=0)
+    top = open_core[[0, -1]]
+    tails = [top[0] + np.linspace(6, 0, 20)[:, None] * [0, 0, 1], top[1] + np.linspace(0, 6, 20)[:, None] * [0, 0, 1]]
+    rope = np.vstack([tails[0][:-1], open_core, tails[1][1:]])
+    ours = identify_open(rope, seed=3)
+    theirs = topoly.alexander(rope.tolist(), closure=topoly.Closure.TWO_POINTS, tries=200, max_cross=40)
+    dominant = max(theirs.items(), key=lambda kv: kv[1])
+    assert ours.name == dominant[0] == "3_1"
+    assert ours.certainty >= 0.8 and dominant[1] >= 0.8
+    assert abs(ours.certainty - dominant[1]) < 0.15
