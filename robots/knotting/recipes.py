@@ -52,6 +52,12 @@ class Tuning:
         tension: The tightening criterion: cord tension at each hand [N].
         pull_speed: Speed at which the hands draw the ends apart while tightening [m/s].
         pull_limit: Farthest each hand pulls in one tightening [m].
+        staging_patience: How long [s] a hand going to a staging waypoint of step 7 may make no headway
+            before it goes on to the next (the arm's reach).
+        again_patience: The same for a second pass [s].
+        tighten_timeout: Longest a tightening may take [s].
+        route_offset: Candidate ways down through the ring pass this fraction of its radius off its centre [-].
+        route_directions: How many such offset ways (evenly round the ring) the pass planner tries [-].
         regrasps: Re-grasps after a drop (step 3) [-].
         insertion_retries: Retries of an insertion that missed its loop [-].
         retightens: Re-tightenings of a loose knot [-].
@@ -78,6 +84,11 @@ class Tuning:
     tension: float = 0.6
     pull_speed: float = 0.04
     pull_limit: float = 0.25
+    staging_patience: float = 1.0
+    again_patience: float = 0.3
+    tighten_timeout: float = 30.0
+    route_offset: float = 0.5
+    route_directions: int = 8
     regrasps: int = 3
     insertion_retries: int = 2
     retightens: int = 3

@@ -123,14 +123,15 @@ def below_ring(scene: KnotScene, side: str) -> np.ndarray:
     return ring.centroid - (0.0, 0.0, scene.spec.lift_clearance)
 
 
-def candidate_routes(scene: KnotScene, side: str) -> list[list[np.ndarray]]:
+def candidate_routes(scene: KnotScene, side: str, offset: float = 0.5, directions: int = 8) -> list[list[np.ndarray]]:
     """Ways for a hand above the ring down through it to below the ring (first through its centre, then
-    offset ``ring radius / 2`` toward each horizontal direction), for :func:`~.actions.plan_pass`."""
+    ``offset`` times its radius off the centre toward each of ``directions`` bearings), for
+    :func:`~.actions.plan_pass`."""
     ring = scene.ring().plane()
-    radius = 0.5 * float(np.mean(np.linalg.norm(scene.ring().vertices - ring.centroid, axis=1)))
+    radius = offset * float(np.mean(np.linalg.norm(scene.ring().vertices - ring.centroid, axis=1)))
     top, bottom = above_ring(scene, side), below_ring(scene, side)
     routes = [[top, bottom]]
-    for angle in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+    for angle in np.linspace(0.0, 2 * np.pi, directions, endpoint=False):
         offset = radius * np.array([np.cos(angle), np.sin(angle), 0.0])
         routes.append([ring.centroid + offset + (0.0, 0.0, scene.spec.lift_clearance), bottom + offset])
     return routes
@@ -210,7 +211,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 "pass": at the start of the insertion, with the hands where the turn left them). Later passes
                 go through the same way as the first."""
                 if key not in memo:
-                    routes = candidate_routes(scene, scene.holder("R0") or "right")
+                    routes = candidate_routes(scene, scene.holder("R0") or "right", tune.route_offset,
+                                              tune.route_directions)
                     memo[key] = plan_pass(scene, target, routes, tune.descend, tune.rope_approach)
                 return memo[key]
 
@@ -235,7 +237,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 descend=0.0 if again else tune.descend,
                 approach=tune.rope_approach_again if again else tune.rope_approach, hysteresis=tune.rope_hysteresis,
                 rim=tune.rim_again if again else tune.rim, rim_side="away" if again else "hand",
-                patience=0.3 if again else 1.0,
+                patience=tune.again_patience if again else tune.staging_patience,
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"), draw=tune.draw,
                 nudge=nudge.get(name))
@@ -284,7 +286,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 Regrip(f"{name} re-grasp Rf nearer", scene, "10", "right", log, end="Rf", inset=tune.grasp_inset),
                 Regrip(f"{name} re-grasp R0 nearer", scene, "10", "left", log, end="R0", inset=tune.grasp_inset))
             tighten = Tighten(f"{name} tighten", scene, "10", "both", log, tension=tune.tension,
-                              speed=tune.pull_speed, limit=pull_limit or tune.pull_limit, timeout=30.0)
+                              speed=tune.pull_speed, limit=pull_limit or tune.pull_limit, timeout=tune.tighten_timeout)
             retry = py_trees.composites.Selector(f"{name} loose?", memory=True, children=[
                 After(f"{name} not loose", log, {Condition.LOOSE}), regrip])
             steps.append(_sequence(
