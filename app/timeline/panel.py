@@ -300,8 +300,10 @@ class TimelinePanel:
             self.run_status.content = f"Run **{settings.text()}** stopped: {error}"
             self.notify(client, "Run stopped" if error == "cancelled" else "Run failed", str(error),
                         error=error != "cancelled")
-            if self.recording is None:
-                self._leave_knot_scene()
+            if self.recording is None or not self.show_scene.value:
+                self._leave_knot_scene()  # the cancelled run's pose does not stay in the interactive scene
+            else:
+                self.player.seek(self.player.time)  # the kept run again, where it was
             return
         batch = self._batch_text(settings) if settings.trials > 1 else ""
         if self.settings() != settings:  # the user changed the settings meanwhile: keep it, do not show it
