@@ -86,7 +86,7 @@ def test_a_grasp_away_from_the_rope_is_refused(unknot):
         world.grasp("left", 10)
 
 
-@pytest.mark.parametrize("knot", ["3_1", "4_1"])
+@pytest.mark.parametrize("knot", ["3_1", "4_1", "5_2"])
 def test_the_knot_ties_tight_and_certain(robot, knot):
     result = tie(knot, robot=robot)
     assert result.success, _why(result)
@@ -101,11 +101,10 @@ def test_the_knot_ties_tight_and_certain(robot, knot):
     assert result.max_ik_error < 0.005
 
 
-@pytest.mark.xfail(strict=True, reason="5_2 and 7_3 do not tie in this layout yet: the twists of three turns leave "
-                                       "R0's leg too short to reach the rope's loop (see the README's trials table)")
-@pytest.mark.parametrize("knot", ["5_2", "7_3"])
-def test_the_longer_knots_tie(robot, knot):
-    result = tie(knot, robot=robot)
+@pytest.mark.xfail(strict=True, reason="7_3 does not tie yet: its second pass round the rope loop's rim does not "
+                                       "wrap R0 round the loop as the look-ahead plans (the rope comes out 4_1 or 5_2)")
+def test_7_3_ties(robot):
+    result = tie("7_3", robot=robot)
     assert result.success, _why(result)
 
 

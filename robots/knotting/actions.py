@@ -357,20 +357,31 @@ class Grasp(Action):
 
 
 class Release(Action):
-    """Open ``side``'s hand, holding its previous reference; optionally back off by ``away`` [m] afterwards."""
+    """Open ``side``'s hand, holding its previous reference; optionally back off by ``away`` [m] afterwards.
+
+    With ``end``, the hand that holds that rope end opens; when none holds it
+    (a later pass of 7_3 finds Rf let go already) there is nothing to do.
+    """
 
     action = "release"
 
-    def __init__(self, name, scene, step, arm, log, away=None, **kw) -> None:
+    def __init__(self, name, scene, step, arm, log, away=None, end: str | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.away = away
+        self.away, self.end = away, end
+
+    def end_of_rope(self) -> str | None:
+        return self.end
 
     def start(self) -> None:
         self.opened = False
         self.stall = Stall(0.3, 5e-4)
+        if self.end is not None:
+            self.arm = self.scene.holder(self.end) or self.arm
 
     def run(self) -> Status:
         side = self.arm
+        if self.end is not None and self.scene.holder(self.end) is None and not self.opened:
+            return self.finish(Status.SUCCESS, Condition.OPENED, f"{self.end} is not held")
         if not self.opened:
             self.scene.refs[side] = self.scene.hand(side)
             self.scene.world.release(side)
@@ -638,6 +649,64 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
 _DEBUG_PLAN = bool(__import__("os").environ.get("DBG_PLAN"))
 
 
+@dataclass(frozen=True)
+class AroundPlan:
+    """How an end that is through the rope's loop already goes round its rim and through again.
+
+    Attributes:
+        entry: Unit normal of the loop on the side the hand enters from.
+        rim: Unit direction in the loop's plane on which side of the rim the hand goes round.
+        knot: The knot the look-ahead predicts.
+    """
+
+    entry: np.ndarray
+    rim: np.ndarray
+    knot: str
+
+
+def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 0.03, rim: float = 0.015,
+                closures: int = 60) -> AroundPlan | None:
+    """A second pass (7_3): which side of the loop's rim and which way through make ``knot``, or None.
+
+    The same look-ahead as :func:`plan_pass`: for each entry side and each of
+    four ways round the rim (along the loop plane's two axes, both senses) the
+    rope is continued from the end held now round the rim (``rim`` [m] outside
+    the loop's largest radius) to the start point ``approach`` [m] off the loop,
+    through it and far away; the first that random closures type as ``knot``
+    is the plan.
+    """
+    from .identify import identify_open
+
+    pair = scene.loop_pair
+    if pair is None:
+        return None
+    rope = scene.world.rope()
+    loop = rope_loop(rope, pair=pair)
+    if loop is None:
+        return None
+    plane = loop.plane()
+    c, n = plane.centroid, plane.normal
+    radius = float(np.max(np.linalg.norm(loop.vertices - c, axis=1))) + rim
+    index = scene.end_index(end)
+    x = rope[index]
+    body = rope if index == 0 else rope[::-1]  # the moving end first
+    up = np.array([0.0, 0.0, 1.0])
+    other_end = body[-1]
+    for sign in (1.0, -1.0):
+        d = sign * n
+        h = float((x - c) @ d)
+        for u in (plane.axis1, -plane.axis1, plane.axis2, -plane.axis2):
+            route = [c + radius * u + approach * d] + ([c + radius * u + h * d] if h < 0 else [])
+            way = [c - 0.6 * d, c - approach * d, c + approach * d, *route]
+            curve = np.vstack([np.array(way), body, other_end + 0.6 * up])
+            found = identify_open(curve, tries=closures, seed=1)
+            if _DEBUG_PLAN:
+                print("around", knot, sign, np.round(u, 2), found.name, round(found.certainty, 2), "h", round(h, 3))
+            if found.name == knot:
+                return AroundPlan(d, np.asarray(u, float), knot)
+    return None
+
+
 class HoldCrossing(Action):
     """Fixture (the helper's hand of the paper's NAO trefoil): pinch the rope loop's crossing.
 
@@ -722,10 +791,11 @@ class Insertion(Action):
                  params: InsertionParams | None = None, hysteresis: float = 0.3, standoff: float = 0.03,
                  receiver: bool = True, entry=None, via: Sequence[Waypoint] = (), approach: float = 0.06,
                  reach: tuple[float, float] | None = None, base: ApproachLoop | None = None, rim: float = 0.02,
-                 rim_side: str = "hand", patience: float = 1.0, descend: float = 0.0, draw: float = 0.0,
+                 rim_side: str = "hand", rim_dir: Callable[[KnotScene], np.ndarray | None] | None = None,
+                 patience: float = 1.0, descend: float = 0.0, draw: float = 0.0,
                  nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.reach, self.base, self.rim, self.rim_side = reach, base, rim, rim_side
+        self.reach, self.base, self.rim, self.rim_side, self.rim_dir = reach, base, rim, rim_side, rim_dir
         self.patience = patience
         self.end, self.target, self.hysteresis, self.standoff = end, Target(target), hysteresis, standoff
         self.receiver = receiver
@@ -801,7 +871,10 @@ class Insertion(Action):
             return []
         radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
         side = x - centroid
-        if self.rim_side == "away":  # round the rim on the far side from the robot (where the arm reaches)
+        planned = self.rim_dir(self.scene) if self.rim_dir is not None else None
+        if planned is not None:  # round the rim where the look-ahead said
+            side = np.asarray(planned, float).copy()
+        elif self.rim_side == "away":  # round the rim on the far side from the robot (where the arm reaches)
             pose = self.scene.robot.base_pose
             side = centroid - np.array([pose.x, pose.y, centroid[2]])
         side -= (side @ n) * n

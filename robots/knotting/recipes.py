@@ -109,7 +109,7 @@ class Recipe:
 
     knot: str
     steps: tuple[int, ...]
-    layout: tuple[tuple[str, float], ...] = ()
+    layout: tuple[tuple[str, object], ...] = ()
     tuning: Tuning = field(default_factory=Tuning)
     stages: tuple[str, ...] = ()
 
@@ -131,12 +131,17 @@ class Recipe:
         return replace(self, tuning=replace(self.tuning, **changes))
 
 
+_R0_HIGHER = ((0.0, 0.0, -0.02), (0.0, 0.0, 0.02))  # left (Rf) hold 2 cm lower, right (R0) 2 cm higher [m]
+
 RECIPES: dict[str, Recipe] = {
     "0_1": Recipe("0_1", (1, 2, 3, 4, 5)),
     "3_1": Recipe("3_1", (1, 2, 3, 4, 5, 6, 7, 8, 9, 10)),
     "4_1": Recipe("4_1", (1, 2, 3, 4, 5, 6, 6, 7, 8, 9, 10)),
-    "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10)),
-    "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3")),
+    # three turns take up rope in the legs' twists: R0's hand holds 4 cm higher than Rf's, so R0's leg keeps the
+    # length to reach the rope's loop
+    "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10), layout=(("hold_shift", _R0_HIGHER),)),
+    "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
+                  layout=(("hold_shift", _R0_HIGHER),)),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 

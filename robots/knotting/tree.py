@@ -62,6 +62,7 @@ from .actions import (
     Tighten,
     TurnBase,
     Twist,
+    plan_around,
     plan_pass,
 )
 from .events import Condition, EventLog, Fallback, Target
@@ -216,15 +217,29 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                     memo[key] = plan_pass(scene, target, routes, tune.descend, tune.rope_approach)
                 return memo[key]
 
-            def face_entry(scene):
+            # (each function takes this pass's helpers as defaults: a closure would see the last pass's)
+            def face_entry(scene, planned=planned):
                 p = planned(scene, "face")
                 return None if p is None else p.entry
 
-            def entry_of(scene):
+            def around(scene, memo=plan, target=target):
+                if "around" not in memo:
+                    memo["around"] = plan_around(scene, target, "R0", tune.rope_approach_again, tune.rim_again)
+                return memo["around"]
+
+            def entry_of(scene, again=again, planned=planned, around=around):
+                if again:
+                    p = around(scene)
+                    if p is not None:
+                        return p.entry
                 p = planned(scene, "pass") or planned(scene, "face")
                 return None if p is None else p.entry
 
-            def route_of(scene, side, again=again):
+            def rim_of(scene, around=around):
+                p = around(scene)
+                return None if p is None else p.rim
+
+            def route_of(scene, side, again=again, planned=planned):
                 if again:
                     return ()
                 p = planned(scene, "pass")
@@ -237,6 +252,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 descend=0.0 if again else tune.descend,
                 approach=tune.rope_approach_again if again else tune.rope_approach, hysteresis=tune.rope_hysteresis,
                 rim=tune.rim_again if again else tune.rim, rim_side="away" if again else "hand",
+                rim_dir=rim_of if again else None,
                 patience=tune.again_patience if again else tune.staging_patience,
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"), draw=tune.draw,
@@ -259,7 +275,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 return point
 
             release = Release(f"{name} release Rf", scene, "8", "left", log, away=(0.0, 0.0, tune.backoff_up),
-                              choose=holder_of("Rf", "left"))
+                              end="Rf")
             if count[8] == 1:  # first take Rf down out of the ring (later passes find it out already)
                 lower = Carry(f"{name} lower Rf out of ring", scene, "8", "left", log, end="Rf",
                               via=(above_ring, below_ring, beside_knot), choose=holder_of("Rf", "left"))

@@ -70,7 +70,8 @@ def randomised(knot: str, seed: int, trial: int) -> Layout:
     normal = n0 * math.cos(tilt) + np.cross(axis, n0) * math.sin(tilt) + axis * (axis @ n0) * (1 - math.cos(tilt))
     eye = s.coil_radius * rng.uniform(0.8, 1.2)
     young = r.young * rng.uniform(0.7, 1.3)
-    holds = tuple(tuple(float(v) for v in rng.uniform(-0.01, 0.01, size=3)) for _ in range(2))
+    holds = tuple(tuple(float(a + v) for a, v in zip(base_shift, rng.uniform(-0.01, 0.01, size=3)))
+                  for base_shift in s.hold_shift)  # around the recipe's own holds
     tray = eye + r.radius + 0.5 * w.margin
     table = tray + w.tray_height + 0.002
     centre = tuple(float(v) for v in np.asarray(s.ring_center) + shift)
