@@ -1,37 +1,43 @@
 """The behaviour tree (py_trees) of the paper's Fig. 8, built from a recipe, with its fallbacks.
 
     Parallel "knot" (succeeds when the steps succeed)
-      1 approach loop                          (kept RUNNING throughout)
+      1 approach loop                             (kept RUNNING throughout)
       Sequence* "steps"
-        Recover "2-3" (re-grasp after a drop)  Sequence* [2 grasp Rf, Recover (retry a missed insertion)
-                                                          Sequence* [retrace, 3 insert Rf through the ring]]
-        Sequence* "4" [grasp Rf, release Rf]
+        Recover "2-3" (re-grasp after a drop)     Sequence* [2 grasp Rf, Recover (retry a missed insertion)
+                                                             Sequence* [retrace, 3 insert Rf through the ring]]
+        Sequence* "4" [bring Rf to arm 1, grasp Rf, release Rf]
         5 grasp R0 (lifted up through the ring)
-        Sequence* "6" [Selector* [6.1 turn base, 6.2 twist rope], fixture holds the crossing]  (first 6)
-        Selector* "6" [6.1 turn base, 6.2 twist rope]                                         (each further 6)
-        Sequence* "7" [(fixture also holds the twists), Recover (retry a miss) Sequence* [retrace, insertion]]
-        8 release Rf
+        Sequence* "6" [Selector* [6.1 turn base, 6.2 twist rope], fixture holds the crossing]   (first 6)
+        Selector* "6" [6.1 turn base, 6.2 twist rope]                                          (each further 6)
+        Sequence* "7" [(fixture also holds the twists), face the loop,
+                       Recover (retry a miss) Sequence* [retrace, insert R0 through the rope loop]]
+        Sequence* "8" [lower Rf out of the ring, release Rf]
         Sequence* "9" [grasp R0, release R0]
-        Sequence* "10" [grasp Rf, Recover (re-tighten a loose knot) Sequence* [re-grasp nearer, tighten]]
+        Sequence* "10" [grasp Rf, Recover (re-tighten a loose knot)
+                        Sequence* [Selector* [not loose, re-grasp nearer], tighten]]
 
 Star = memory (resume at the running child). Every number the steps use is
 in the recipe's :class:`~.recipes.Tuning` or the scene's
-:class:`~.scene.SceneSpec` (with units), nothing inline.
+:class:`~.scene.SceneSpec` (with units), nothing inline. Which arm acts is
+chosen when a step starts (``Action(choose=...)``): e.g. whichever hand holds
+R0 then.
 
 How the knots come about (all from the simulated rope; nothing scripts its
 vertices): both legs hang from the hands through the ring in a U (steps 3 and
-5). The first step 6 turns the base by pi about the vertical through the
-ring's centre: the legs cross below the ring and the bottom of the U hangs
-from that crossing as the rope's own loop; the fixture (the helper of the
-paper's NAO trefoil) pinches the crossing so further turns twist the legs
-above it instead of eating the loop. Step 7 passes R0 through the hanging
-loop with the field controller (target: the sub-chain between the crossing's
-vertices, at its current positions every tick), from the robot's side after
-an odd number of turns and from the far side after an even one (going round
-the loop's rim first): the clasp plus n half twists make the twist knots 3_1
-(n=1), 4_1 (n=2), 5_2 (n=3). 7_3 makes a second pass after three turns
-(7 8 9 again): R0 goes round the loop's rim and through it the same way once
-more, so it wraps the loop twice. Step 10 lets the fixture go and draws both
+5). The first step 6 turns the base by pi about the hands' midpoint: the legs
+cross below the ring and the bottom of the U hangs from that crossing as the
+rope's own loop; the fixture (the helper of the paper's NAO trefoil) pinches
+the crossing so further turns twist the legs above it instead of eating the
+loop. Before step 7 the pass is planned by a topological look-ahead
+(:func:`~.actions.plan_pass`: which way down through the ring and which side
+of the loop make the knot asked for), the robot walks round the table until
+the loop is edge-on in front of it with that side toward the inserting hand
+(:class:`~.actions.FaceLoop`), and R0 goes through with the field controller
+(target: the sub-chain between the crossing's vertices, at its current
+positions every tick): the clasp plus n half twists make the twist knots 3_1
+(n=1), 4_1 (n=2), 5_2 (n=3). 7_3 makes a second pass after three turns (7 8 9
+again), planned the same way round the loop's rim (:func:`~.actions.plan_around`).
+Step 10 lifts the knot off the table, lets the fixture open and draws both
 ends apart until the cord's tension at both hands reaches the tuning's
 ``tension``.
 """
