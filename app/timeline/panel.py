@@ -43,7 +43,7 @@ NO_STEP = "(jump to a step)"
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 _WORDS = {"RUNNING": "running", "SUCCESS": "success", "FAILURE": "failure", "INVALID": "idle"}
 _MARKS = {"RUNNING": "▶", "SUCCESS": "+", "FAILURE": "x", "INVALID": "·"}  # plain glyphs: no emoji font needed
-FOLLOW_YAW = 0.35  # [rad] the base turns this much before the view turns with it
+FOLLOW_YAW = 0.05  # [rad] the view turns with the base in steps this small (smoothly, only while it turns)
 
 
 def _cell(text: str) -> str:
