@@ -22,7 +22,8 @@ def robot():
 
 
 def _why(result) -> str:
-    return f"{result.failed_step}: {result.reason}; steps {[(s.step, s.action, s.condition.value) for s in result.steps]}"
+    steps = [(s.step, s.action, s.condition.value) for s in result.steps]
+    return f"{result.failed_step}: {result.reason}; steps {steps}"
 
 
 def test_recipes_use_the_papers_numbering():
