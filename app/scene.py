@@ -1,5 +1,6 @@
-"""Drawing: the robot, the loop (thick line with current arrows), its draggable
-control points, field lines coloured by log |B|, insertion paths and markers.
+"""The insertion scene: the robot, the loop (thick line with current arrows), its
+draggable control points, field lines coloured by log |B|, insertion paths,
+their draggable start points and markers.
 
 Every update first builds its arrays, then assigns them to the nodes inside
 one ``server.atomic()`` block, so a browser never sees half an update.
@@ -13,7 +14,6 @@ from collections.abc import Callable
 
 import numpy as np
 import viser
-from viser.transforms import SO3
 
 from .solve import Solution
 from .state import Snapshot
@@ -24,6 +24,8 @@ UNREACHED_COLOR = (235, 40, 40)
 STOP_COLOR = (200, 20, 20)
 CROSSING_COLOR = (225, 0, 200)
 TRAIL_COLOR = (0, 110, 255)
+START_COLOR = (20, 170, 60)
+REMOVE_COLOR = (230, 30, 30)
 HANDLE_SCALE = 0.035
 _ARROWS = 8  # current-direction cones along the loop
 
@@ -93,18 +95,31 @@ def current_arrows(loop_vertices: np.ndarray, sign: float, count: int = _ARROWS)
                  sign * tangent, 0.022, 0.009)
 
 
-class Scene:
-    """All scene nodes of the app, shared by every connected browser.
+def _colors(count: int, color) -> np.ndarray:
+    """One colour per segment end, (count, 2, 3) uint8.
+
+    Line-segment nodes are always given per-vertex colours, also when created:
+    a node created with a single (3,) colour and given per-vertex colours only
+    seconds later showed grey lines in a browser that (re)connected meanwhile
+    (checked in chromium against viser 1.1.1).
+    """
+    return np.broadcast_to(np.asarray(color, np.uint8), (count, 2, 3)).copy()
+
+
+class InsertionScene:
+    """All scene nodes of the interactive insertion, shared by every connected browser.
 
     Args:
         server: The viser server.
         robot: A ``robots`` Robot (drawn from its URDF, its root placed by ``root_placement()``).
         on_point_moved: ``(index, position, client)`` when a control-point handle is dragged.
+        on_start_moved: ``(side, position, client)`` when a hand's insertion start is dragged.
         on_target_moved: ``(side, position)`` when a teleoperation target is dragged.
     """
 
     def __init__(self, server: viser.ViserServer, robot,
                  on_point_moved: Callable[[int, np.ndarray, object], None],
+                 on_start_moved: Callable[[str, np.ndarray, object], None],
                  on_target_moved: Callable[[str, np.ndarray], None]) -> None:
         from viser.extras import ViserUrdf
 
@@ -118,26 +133,36 @@ class Scene:
         self.robot_root = scene.add_frame("/robot", show_axes=False)
         self.place_robot()
         self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name="/robot")
+        if tuple(self.urdf.get_actuated_joint_names()) != tuple(robot.joint_names):
+            raise ValueError("the drawn URDF's actuated joints differ from the robot model's")
         self._robot_lock = threading.Lock()
-        self._joint_poses: dict[str, np.ndarray] = {}
 
         zero_segment = np.zeros((1, 2, 3))
-        self.loop_line = scene.add_line_segments("/loop/wire", zero_segment, LOOP_COLOR, thickness=0.005)
+        self.loop_line = scene.add_line_segments("/loop/wire", zero_segment, _colors(1, LOOP_COLOR), thickness=0.005)
         v, f = cones(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), 0.02, 0.008)
         self.arrows = scene.add_mesh_simple("/loop/arrows", v, f, color=LOOP_COLOR, flat_shading=True)
-        self.lines = scene.add_line_segments("/field_lines", zero_segment, (0, 0, 0), thickness=1.6,
-                                             thickness_units="screen")
-        self.paths = scene.add_line_segments("/insertion/path", zero_segment, PATH_COLOR, thickness=3.5,
-                                             thickness_units="screen")
-        self.trail = scene.add_line_segments("/live/trail", zero_segment, TRAIL_COLOR, thickness=3.0,
+        self.remove_marker = scene.add_icosphere("/loop/remove_marker", radius=0.011, color=REMOVE_COLOR,
+                                                 opacity=0.55, visible=False)
+        self.lines = scene.add_line_segments("/field_lines", zero_segment, _colors(1, (0, 0, 0)), thickness=1.6,
+                                             thickness_units="screen", visible=False)
+        self.paths = scene.add_line_segments("/insertion/path", zero_segment, _colors(1, PATH_COLOR), thickness=3.5,
+                                             thickness_units="screen", visible=False)
+        self.trail = scene.add_line_segments("/live/trail", zero_segment, _colors(1, TRAIL_COLOR), thickness=3.0,
                                              thickness_units="screen", visible=False)
         self.stop_markers = [scene.add_icosphere(f"/insertion/stop_{i}", radius=0.007, color=STOP_COLOR,
                                                  visible=False) for i in range(2)]
         self.crossing_markers = [scene.add_icosphere(f"/insertion/crossing_{i}", radius=0.006,
                                                      color=CROSSING_COLOR, visible=False) for i in range(2)]
         self.handles: list[viser.TransformControlsHandle] = []
-        self.targets = {}
+        self.starts: dict[str, viser.TransformControlsHandle] = {}
+        self.targets: dict[str, viser.TransformControlsHandle] = {}
         for side in ("left", "right"):
+            start = scene.add_transform_controls(f"/insertion/start_{side}", scale=0.045, disable_rotations=True,
+                                                 disable_sliders=True, depth_test=False, opacity=0.7, visible=False)
+            scene.add_icosphere(f"/insertion/start_{side}/marker", radius=0.008, color=START_COLOR)
+            start.on_update(lambda event, side=side: on_start_moved(side, np.array(event.target.position),
+                                                                      event.client))
+            self.starts[side] = start
             target = scene.add_transform_controls(f"/teleop/{side}", scale=0.07, disable_rotations=True,
                                                   visible=False)
             target.on_update(lambda event, side=side: on_target_moved(side, np.array(event.target.position)))
@@ -147,10 +172,12 @@ class Scene:
         server.initial_camera.look_at = (0.12, 0.06, 0.33)
 
     # ---------------------------------------------------------------- updates
-    def show(self, snapshot: Snapshot, solution: Solution) -> tuple[float, float]:
-        """Draw one recompute: loop, arrows, handles, field lines, paths and markers.
+    def show(self, snapshot: Snapshot, solution: Solution, force: bool = False) -> tuple[float, float]:
+        """Draw one recompute: loop, arrows, handles, field lines, paths, starts and markers.
 
-        Returns the |B| range [T] the field-line colours span (for the legend).
+        ``force`` sends the draggable handles' positions to every client again
+        (after concurrent drags a client may still show its own). Returns the
+        |B| range [T] the field-line colours span (for the legend).
         """
         loop_v = solution.loop.vertices
         wire = np.stack([loop_v, np.roll(loop_v, -1, axis=0)], axis=1)
@@ -160,9 +187,11 @@ class Scene:
         parts = [path_segments(p.insertion.path, p.reached) for p in solution.plans if len(p.insertion.path) > 1]
         path_points = np.concatenate([s for s, _ in parts]) if parts else None
         path_colors = np.concatenate([c for _, c in parts]) if parts else None
+        starts = {plan.side: plan.start for plan in solution.plans}
 
         with self.server.atomic():
             self.loop_line.points = wire
+            self.loop_line.colors = _colors(len(wire), LOOP_COLOR)
             self.arrows.vertices = arrow_v
             self.arrows.faces = arrow_f
             if len(solution.segments):
@@ -182,18 +211,26 @@ class Scene:
                     self.stop_markers[i].position = plan.insertion.stop_point
                 if crossing is not None:
                     self.crossing_markers[i].position = crossing
-            self._sync_handles(snapshot.control_points)
+            for side, handle in self.starts.items():
+                if side in starts:
+                    _place(handle, starts[side], force)
+                handle.visible = side in starts
+            self._sync_handles(snapshot.control_points, force)
+            self.remove_marker.position = snapshot.control_points[snapshot.removal_index]
+            self.remove_marker.visible = len(snapshot.control_points) > 3
+            if force:
+                for target in self.targets.values():
+                    _place(target, target.position, True)
         return lo, hi
 
-    def _sync_handles(self, points: np.ndarray) -> None:
+    def _sync_handles(self, points: np.ndarray, force: bool) -> None:
         if len(self.handles) != len(points):
             for handle in self.handles:
                 handle.remove()
             self.handles = [self._add_handle(i, p) for i, p in enumerate(points)]
             return
         for handle, p in zip(self.handles, points):
-            if not np.allclose(handle.position, p, atol=1e-9):
-                handle.position = p
+            _place(handle, p, force)
 
     def _add_handle(self, index: int, position: np.ndarray) -> viser.TransformControlsHandle:
         handle = self.server.scene.add_transform_controls(
@@ -211,24 +248,13 @@ class Scene:
         self.robot_root.position, self.robot_root.wxyz = self._robot.root_placement()
 
     def set_robot(self, q: np.ndarray) -> None:
-        """Pose the robot at ``q`` [rad] (actuated joints in the URDF's order).
+        """Pose the drawn robot at ``q`` [rad], one angle per joint of ``robot.joint_names``.
 
-        Like ``ViserUrdf.update_cfg``, but only the joint frames whose pose
-        changed are sent: a moving arm costs a few frames, not all 32.
+        ``ViserUrdf.update_cfg`` inside one ``server.atomic()``: viser sends
+        only the joint frames whose pose changed, all in one message window.
         """
-        with self._robot_lock:
-            urdf = self.urdf._urdf
-            urdf.update_cfg(q)
-            changed = []
-            for joint, frame in zip(self.urdf._joint_map_values, self.urdf._joint_frames):
-                pose = urdf.get_transform(joint.child, joint.parent, collision_geometry=False)
-                if not np.array_equal(self._joint_poses.get(joint.name), pose):
-                    self._joint_poses[joint.name] = pose
-                    changed.append((frame, SO3.from_matrix(pose[:3, :3]).wxyz, pose[:3, 3]))
-            with self.server.atomic():
-                for frame, wxyz, position in changed:
-                    frame.wxyz = wxyz
-                    frame.position = position
+        with self._robot_lock, self.server.atomic():
+            self.urdf.update_cfg(np.asarray(q, dtype=np.float64))
 
     def set_trail(self, paths: list[np.ndarray] | None) -> None:
         """The paths (each (K, 3) [m]) the hands actually took in live mode (None hides them)."""
@@ -239,7 +265,7 @@ class Scene:
         segments = np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in paths])
         with self.server.atomic():
             self.trail.points = segments
-            self.trail.colors = np.broadcast_to(np.array(TRAIL_COLOR, np.uint8), segments.shape).copy()
+            self.trail.colors = _colors(len(segments), TRAIL_COLOR)
             self.trail.visible = True
 
     def show_targets(self, positions: dict[str, np.ndarray] | None) -> None:
@@ -249,3 +275,18 @@ class Scene:
                 if positions is not None and side in positions:
                     target.position = positions[side]
                 target.visible = positions is not None
+
+
+def _place(handle, position, force: bool) -> None:
+    """Move a draggable ``handle`` to ``position`` [m] (call inside ``server.atomic()``).
+
+    viser skips a position equal to the one it holds; with ``force`` it is
+    sent to every client anyway (nudged and put back: only the latest
+    message per node reaches the clients).
+    """
+    position = np.asarray(position, dtype=np.float64)
+    if force:
+        handle.position = position + 1e-6
+        handle.position = position
+    elif not np.allclose(handle.position, position, atol=1e-9):
+        handle.position = position

@@ -65,3 +65,19 @@ class JointTrajectory:
             "targets": self.targets.tolist(),
             "reached": self.reached.tolist(),
         }
+
+
+
+def limited_times(start: np.ndarray, positions: np.ndarray, velocity_limits: np.ndarray, speed_fraction: float,
+                  hand_steps: np.ndarray, max_hand_speed: float) -> np.ndarray:
+    """Timestamps [s] as :func:`velocity_limited_times`, and no faster than ``max_hand_speed`` [m/s] at the hand.
+
+    ``hand_steps`` (T,) [m] is how far the hand moves into each of ``positions``
+    (the first from where it is at ``start``); each step lasts at least that
+    distance over ``max_hand_speed`` (linear interpolation between points).
+    """
+    if not max_hand_speed > 0.0:
+        raise ValueError(f"max_hand_speed must be > 0 m/s, got {max_hand_speed}")
+    joint_times = velocity_limited_times(start, positions, velocity_limits, speed_fraction)
+    joint_durations = np.diff(np.concatenate([[0.0], joint_times]))
+    return np.cumsum(np.maximum(joint_durations, np.asarray(hand_steps, dtype=float) / max_hand_speed))
