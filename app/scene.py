@@ -125,6 +125,9 @@ class InsertionScene:
 
         self.server = server
         self._on_point_moved = on_point_moved
+        # first: a browser connecting while the rest is built still gets this camera
+        server.initial_camera.position = (0.62, -0.52, 0.58)
+        server.initial_camera.look_at = (0.12, 0.06, 0.33)
         scene = server.scene
         scene.set_up_direction("+z")
         scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
@@ -167,9 +170,6 @@ class InsertionScene:
                                                   visible=False)
             target.on_update(lambda event, side=side: on_target_moved(side, np.array(event.target.position)))
             self.targets[side] = target
-
-        server.initial_camera.position = (0.62, -0.52, 0.58)
-        server.initial_camera.look_at = (0.12, 0.06, 0.33)
 
     # ---------------------------------------------------------------- updates
     def show(self, snapshot: Snapshot, solution: Solution, force: bool = False) -> tuple[float, float]:

@@ -85,15 +85,19 @@ class NumberSetting:
         unit = f" {self.unit}" if self.unit else ""
         return f"{kind} from {self.format(self.low)} to {self.format(self.high)}{unit}"
 
-    def check(self, value) -> float | int:
-        """``value`` as a float (int for whole-number settings), or ValueError naming the setting and range."""
+    def check(self, value, typed: str | None = None) -> float | int:
+        """``value`` as a float (int for whole-number settings), or ValueError naming the setting and range.
+
+        ``typed``: the text the value was read from, quoted in the message.
+        """
+        shown = repr(typed) if typed is not None else repr(value)
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
-            raise ValueError(f"{self.label} must be {self.describe()}; got {value!r}")
+            raise ValueError(f"{self.label} must be {self.describe()}; got {shown}")
         number = float(value)
         if self.integer and not number.is_integer():
-            raise ValueError(f"{self.label} must be {self.describe()}; {value!r} is not a whole number")
+            raise ValueError(f"{self.label} must be {self.describe()}; {shown} is not a whole number")
         if not self.low <= number <= self.high:
-            raise ValueError(f"{self.label} must be {self.describe()}; {value!r} is out of range")
+            raise ValueError(f"{self.label} must be {self.describe()}; {shown} is out of range")
         return int(number) if self.integer else number
 
     def parse(self, text: str) -> float | int:
@@ -107,7 +111,7 @@ class NumberSetting:
             raise ValueError(f"{self.label} must be {self.describe()}; {stripped!r} is not a number") from None
         if not math.isfinite(number):
             raise ValueError(f"{self.label} must be {self.describe()}; {stripped!r} is not a finite number")
-        return self.check(number)
+        return self.check(number, stripped)
 
     def format(self, value) -> str:
         """Canonical text of ``value`` (shortest form that reads back as the same number)."""

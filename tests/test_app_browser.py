@@ -1,5 +1,8 @@
 """Real-browser tests: headless Debian chromium (playwright) against a real
-``knotfield serve`` subprocess on a free local port."""
+``knotfield serve`` subprocess on a free local port.
+
+The server is shared by the whole session: every test puts back what it changes.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from app.screenshot import CHROMIUM
@@ -18,14 +22,36 @@ pytestmark = [
 ]
 pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright: pip install '.[test]'")
 
-@pytest.fixture
-def page(browser, url):
-    context = browser.new_context(viewport={"width": 800, "height": 600}, accept_downloads=True)
+SETTLE = 30.0  # [s] generous bound for the app to commit and re-send (a busy 2-core machine; the bench times it)
+
+
+def open_page(browser, url, width: int = 800, height: int = 600, draw: bool = True):
+    """A page with the app loaded. ``draw=False``: from then on it acts as a background tab.
+
+    Software WebGL in every extra page would starve a 2-core machine (measured:
+    a fourth drawing page took 75 s to load). Pages that only check the GUI
+    report themselves hidden and get no animation frames, as a background tab;
+    the viser client then applies every incoming message at once (its path
+    for hidden tabs, ``enqueueMessages`` in viser's client), so their GUI stays live.
+    """
+    context = browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True)
     page = context.new_page()
     page.goto(url)
-    page.get_by_text("Recompute").first.wait_for(timeout=60_000)
+    page.get_by_text("Recompute").first.wait_for(timeout=120_000)
+    if not draw:
+        page.evaluate("""() => {
+            Object.defineProperty(document, "hidden", {get: () => true});
+            Object.defineProperty(document, "visibilityState", {get: () => "hidden"});
+            window.requestAnimationFrame = () => 0;
+        }""")
+    return page
+
+
+@pytest.fixture
+def page(browser, url):
+    page = open_page(browser, url)
     yield page
-    context.close()
+    page.context.close()
 
 
 def export_json(page) -> dict:
@@ -35,34 +61,142 @@ def export_json(page) -> dict:
 
 
 def number_box(page, label: str):
-    """The number input in the GUI row labelled ``label``."""
-    return page.locator(f'xpath=//*[normalize-space(text())="{label}"]/ancestor::div[.//input][1]//input').last
+    """The input in the GUI row labelled ``label`` (the label's ``for`` does not name the input in viser 1.1.1)."""
+    return page.locator(f'xpath=//label[normalize-space(.)="{label}"]/ancestor::div[.//input][1]//input').last
+
+
+def type_into(page, label: str, text: str) -> None:
+    box = number_box(page, label)
+    box.click()
+    box.press("Control+a")
+    box.type(text, delay=20)
+
+
+def readout(page) -> str:
+    return page.locator("table", has_text="crossing from centre").first.inner_text()
+
+
+def eventually(predicate, timeout: float = SETTLE) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
 
 
 def test_page_shows_the_gui_with_alpha_beta_gamma(page):
-    for label in ("α (in-plane)", "β (normal)", "γ step [m]", "Step limit", "Play insertion"):
+    for label in ("α (in-plane)", "β (normal)", "γ step [m]", "Step limit", "Play insertion", "Reset loop",
+                  "Reset start"):
         assert page.get_by_text(label, exact=True).first.is_visible()
 
 
-def test_alpha_slider_changes_the_exported_trajectory_which_matches_the_schema(page):
+def test_typed_alpha_changes_the_exported_trajectory_which_matches_the_schema(page):
     jsonschema = pytest.importorskip("jsonschema")
     from app.export import TRAJECTORY_SCHEMA
 
     before = export_json(page)
     jsonschema.validate(before, TRAJECTORY_SCHEMA)
-    slider = page.locator('xpath=//label[normalize-space(.)="α (in-plane)"]/ancestor::div[.//*[@role="slider"]][1]'
-                          '//*[@role="slider"]').first
-    slider.focus()
-    for _ in range(40):  # 0.01 per key press
-        slider.press("ArrowRight")
-    deadline = time.time() + 20
-    after = before
-    while time.time() < deadline and after["parameters"]["alpha"] == before["parameters"]["alpha"]:
-        time.sleep(0.3)
+    try:
+        type_into(page, "α (in-plane)", "1.4")
+        assert eventually(lambda: export_json(page)["parameters"]["alpha"] == 1.4)
         after = export_json(page)
-    jsonschema.validate(after, TRAJECTORY_SCHEMA)
-    assert after["parameters"]["alpha"] > before["parameters"]["alpha"]
-    assert [s["hand"] for s in after["arms"][0]["samples"]] != [s["hand"] for s in before["arms"][0]["samples"]]
+        jsonschema.validate(after, TRAJECTORY_SCHEMA)
+        assert [s["hand"] for s in after["arms"][0]["samples"]] != [s["hand"] for s in before["arms"][0]["samples"]]
+    finally:
+        type_into(page, "α (in-plane)", "1.0")
+        assert eventually(lambda: export_json(page)["parameters"]["alpha"] == 1.0)
+
+
+def test_bad_numbers_are_refused_with_the_range_and_every_page_shows_the_previous_value(page, browser, url):
+    other = open_page(browser, url, 640, 480, draw=False)
+    try:
+        before = readout(page)
+        for label, text, previous in (
+            ("Resolution n", "100000", "64"), ("Resolution n", "4", "64"), ("Resolution n", "1e9", "64"),
+            ("Step limit", "2.5", "400"), ("γ step [m]", "-0.01", "0.005"), ("α (in-plane)", "abc", "1.0"),
+        ):
+            type_into(page, label, text)
+            notification = page.locator(".mantine-Notification-root", has_text=f"{label}: not applied").filter(
+                has_text=repr(text)).first
+            notification.wait_for(timeout=SETTLE * 1000)
+            message = notification.inner_text()
+            assert " from " in message and " to " in message, message  # the range
+            assert eventually(lambda label=label, previous=previous:
+                              number_box(page, label).input_value() == previous), label
+            assert eventually(lambda label=label, previous=previous:
+                              number_box(other, label).input_value() == previous), label
+            assert readout(page) == before
+    finally:
+        other.context.close()
+
+
+def test_a_second_page_sees_a_change_made_in_the_first(page, browser, url):
+    other = open_page(browser, url, 640, 480, draw=False)
+    try:
+        type_into(page, "Step limit", "120")
+        assert eventually(lambda: number_box(other, "Step limit").input_value() == "120")
+        assert eventually(lambda: readout(other) == readout(page))
+    finally:
+        type_into(page, "Step limit", "400")
+        assert eventually(lambda: number_box(other, "Step limit").input_value() == "400")
+        other.context.close()
+
+
+def test_pages_editing_at_once_all_converge_to_the_server_state(browser, url):
+    pages = [open_page(browser, url, 640, 480, draw=False) for _ in range(4)]
+    try:
+        for round_ in range(3):  # each page types its own alpha and gamma three times in a row, interleaved
+            for i, p in enumerate(pages):
+                number_box(p, "α (in-plane)").fill(f"{1.1 + i + 0.2 * round_:.1f}")
+                number_box(p, "γ step [m]").fill(f"{0.004 + 0.001 * i + 0.0002 * round_:.4f}")
+        last_edit = time.monotonic()
+
+        def values(label):
+            return [number_box(p, label).input_value() for p in pages]
+
+        def converged():  # every page shows the server's values (the export reads the server's state)
+            truth = export_json(pages[0])["parameters"]
+            return (all(float(v) == truth["alpha"] for v in values("α (in-plane)"))
+                    and all(float(v) == truth["gamma"] for v in values("γ step [m]")))
+
+        assert eventually(converged), (values("α (in-plane)"), values("γ step [m]"))
+        took = time.monotonic() - last_edit
+        truth = export_json(pages[0])["parameters"]
+        assert eventually(lambda: len({readout(p) for p in pages}) == 1)
+        print(f"4 pages converged {took:.2f} s after the last edit (alpha {truth['alpha']}, "
+              f"gamma {truth['gamma']})")
+    finally:
+        number_box(pages[0], "α (in-plane)").fill("1.0")
+        number_box(pages[0], "γ step [m]").fill("0.005")
+        assert eventually(lambda: all(number_box(p, "α (in-plane)").input_value() == "1.0"
+                                      and number_box(p, "γ step [m]").input_value() == "0.005" for p in pages))
+        for p in pages:
+            p.context.close()
+
+
+def test_reload_keeps_the_state_without_drift(page, browser, url):
+    before = readout(page), number_box(page, "Resolution n").input_value()
+    for _ in range(3):
+        page.reload()
+        page.get_by_text("Recompute").first.wait_for(timeout=60_000)
+        assert eventually(lambda: (readout(page), number_box(page, "Resolution n").input_value()) == before)
+
+
+def test_play_turns_into_stop_and_reports_next_to_it(page):
+    before = readout(page)
+    type_into(page, "Hand speed cap [m/s]", "0.02")  # a slow play: about 6 s
+    try:
+        assert eventually(lambda: number_box(page, "Hand speed cap [m/s]").input_value() == "0.02")
+        page.get_by_role("button", name="Play insertion").click()
+        page.get_by_role("button", name="Stop", exact=True).wait_for(timeout=SETTLE * 1000)
+        assert page.get_by_text("playing:").first.is_visible()
+        page.get_by_role("button", name="Play insertion").wait_for(timeout=120_000)
+        assert page.get_by_text("played:").first.is_visible()
+    finally:
+        type_into(page, "Hand speed cap [m/s]", "0.1")
+        assert eventually(lambda: number_box(page, "Hand speed cap [m/s]").input_value() == "0.1")
+    assert eventually(lambda: readout(page) == before)  # playing changed nothing
 
 
 def test_malformed_loop_upload_is_reported_and_the_server_still_answers(page, url):
@@ -76,16 +210,76 @@ def test_malformed_loop_upload_is_reported_and_the_server_still_answers(page, ur
     assert export_json(page)["format"] == "knotfield.trajectory"  # the app still computes
 
 
-def test_a_second_page_sees_a_change_made_in_the_first(page, browser, url):
-    other = browser.new_page(viewport={"width": 640, "height": 480})
-    other.goto(url)
-    other.get_by_text("Recompute").first.wait_for(timeout=60_000)
-    limit = number_box(page, "Step limit")
-    limit.fill("120")
-    limit.press("Enter")
-    theirs = number_box(other, "Step limit")
-    deadline = time.time() + 20
-    while time.time() < deadline and theirs.input_value() != "120":
-        time.sleep(0.2)
-    assert theirs.input_value() == "120"
-    other.close()
+def test_importing_a_loop_shows_custom_and_reset_loop_brings_the_default_back(page):
+    from app.export import loop_json
+    from app.state import preset_points
+
+    before = readout(page)
+    points = preset_points("trefoil") + np.array([0.0, 0.0, 0.02])
+    with page.expect_file_chooser() as chooser:
+        page.get_by_role("button", name="Import loop (JSON)").click()
+    chooser.value.set_files(files=[{"name": "loop.json", "mimeType": "application/json",
+                                    "buffer": loop_json(points, 96)}])
+    page.get_by_text("Loop imported").first.wait_for(timeout=20_000)
+    preset = number_box(page, "Preset")
+    assert eventually(lambda: preset.input_value() == "custom")
+    assert eventually(lambda: number_box(page, "Resolution n").input_value() == "96")
+    page.get_by_role("button", name="Reset loop").click()
+    assert eventually(lambda: preset.input_value() == "circle" and readout(page) == before)
+    assert number_box(page, "Resolution n").input_value() == "64"
+
+
+def field_line_pixels(page) -> int:
+    """Pixels of the 3D view in the field lines' colours (the bluish part of the log |B| palette).
+
+    Nothing else in the scene is bluish and saturated; grey (uncoloured) lines count nothing.
+    """
+    import io
+
+    from PIL import Image
+
+    image = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+    spread = image.max(axis=-1) - image.min(axis=-1)
+    return int(((spread > 25) & (image[..., 2] >= image[..., 0])).sum())
+
+
+def hide_panels(page) -> None:
+    """Hide everything but the 3D view (panels, text, notifications) so the screenshot shows the scene alone."""
+    page.add_style_tag(content="* { visibility: hidden !important; } canvas { visibility: visible !important; }")
+
+
+def test_a_page_reconnecting_after_a_server_restart_gets_the_full_scene(browser, tmp_path):
+    """The restarted server compiles its field kernels afresh (as after an install), so its scene is drawn
+    long after it was created while the page has already reconnected: the case where the field lines
+    came back grey and the path was missing."""
+    import os
+
+    from tests.conftest import Served, free_port
+
+    port = free_port()
+    served = Served(port)
+    served.wait_ready()
+    page = None
+    try:
+        page = open_page(browser, served.url, 900, 700)
+        type_into(page, "α (in-plane)", "2.0")
+        assert eventually(lambda: export_json(page)["parameters"]["alpha"] == 2.0)
+        served.stop()
+        served = Served(port, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})  # the page reconnects itself
+        served.wait_ready(180)
+        assert eventually(lambda: number_box(page, "α (in-plane)").input_value() == "1.0", 120)  # replayed
+        time.sleep(8)  # let software WebGL draw
+        hide_panels(page)
+        reconnected = field_line_pixels(page)
+        fresh_page = open_page(browser, served.url, 900, 700)
+        time.sleep(8)
+        hide_panels(fresh_page)
+        fresh = field_line_pixels(fresh_page)
+        fresh_page.context.close()
+        print(f"field-line pixels: reconnected page {reconnected}, fresh page {fresh}")
+        assert fresh > 1000
+        assert reconnected > 0.6 * fresh  # grey lines (the bug) gave about a tenth
+    finally:
+        if page is not None:
+            page.context.close()
+        served.stop()
