@@ -4,7 +4,9 @@
 #
 # Outside a container knotfield binds 127.0.0.1 only. Inside one, binding all
 # interfaces (0.0.0.0) is intended: the container's network is private and
-# `docker run -p` decides what the host exposes.
+# `docker run -p` decides what the host exposes. Beyond loopback every request
+# needs the token printed in the URL at start (see the container's log), or set
+# your own with `docker run ... knotfield knotfield serve --host 0.0.0.0 --token T`.
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 PIP_NO_CACHE_DIR=1 NUMBA_CACHE_DIR=/opt/knotfield/numba-cache
@@ -15,8 +17,9 @@ COPY pyproject.toml README.md ./
 COPY field field
 COPY robots robots
 COPY app app
-RUN pip install . \
-    && python -c "import field; L = field.Loop.circle(0.1); field.field_lines(L, 2, 10); field.insert(L, (0, 0, -0.2))"
+# Compile every numba kernel into the image's cache at build time, so the container starts warm. From /,
+# so that the installed package is compiled (numba's cache is per source path), not the copy in WORKDIR.
+RUN pip install . && cd / && python -m field.precompile
 
 EXPOSE 8080
 CMD ["knotfield", "serve", "--host", "0.0.0.0", "--port", "8080"]

@@ -11,6 +11,7 @@ has every value sent to every client again, so all browsers show the server's st
 from __future__ import annotations
 
 import collections
+import threading
 import time
 
 import numpy as np
@@ -26,12 +27,6 @@ from .scene import InsertionScene
 from .solve import solve, start_pose
 from .state import NUMBERS, AppState
 from .worker import Worker
-
-
-def kernels_ready() -> bool:
-    """Whether the compiled field kernels are in use (True where ``field`` cannot tell)."""
-    # field.compiled_kernels_ready() lands with the fast-first-start branch; until then assume ready.
-    return getattr(field, "compiled_kernels_ready", lambda: True)()
 
 
 class App:
@@ -59,8 +54,10 @@ class App:
         q, _ = start_pose(self.state.snapshot(), robot)
         self.state.set_q(q)
         self.scene.set_robot(q)
-        if not kernels_ready():
+        if not field.compiled_kernels_ready():  # say so at once, and redraw when they take over
             self.status.compiling()
+            threading.Thread(target=lambda: field.wait_for_compiled_kernels() and self.changed(),
+                             name="knotfield-kernels", daemon=True).start()
         self.changed()
 
     def close(self) -> None:
@@ -99,13 +96,12 @@ class App:
         """The worker's job: field lines, insertion and IK from the latest state; scene and panels drawn, flushed."""
         started = time.perf_counter()
         force, self._force = self._force, False
-        was_ready = kernels_ready()
+        compiling = not field.compiled_kernels_ready()
         snapshot = self.state.snapshot()
         solution = solve(snapshot, self.robot)
         legend = self.scene.show(snapshot, solution, force)
-        ready = kernels_ready()
-        view = View(snapshot, solution, legend, 1e3 * (time.perf_counter() - started), compiling=not ready,
-                    compiled_now=ready and not was_ready, motion=self.motion.status())
+        view = View(snapshot, solution, legend, 1e3 * (time.perf_counter() - started), compiling=compiling,
+                    motion=self.motion.status())
         for panel in self.panels:
             panel.show(view, force)
         self.last = (snapshot, solution)

@@ -34,8 +34,21 @@ from typing import Literal
 import numba
 import numpy as np
 
+from . import checks
+from .compiled import use_compiled
 from .field import biot_savart
-from .kernels import _FASTMATH, _K, DEFAULT_CORE_RADIUS, _field_at, _soa, _solid_angle_at, _wire_distance_at
+from .kernels import (
+    _FASTMATH,
+    _K,
+    DEFAULT_CORE_RADIUS,
+    _field_at,
+    _soa,
+    _solid_angle_at,
+    _wire_distance_at,
+    solid_angle_numpy,
+    unit_field_numpy,
+    wire_distance_numpy,
+)
 from .loop import Loop
 from .params import InsertionParams
 
@@ -200,6 +213,59 @@ def _follow_static(path, bmag, omega, state, vertices, core_radius, normal, scal
     return max_steps, 2
 
 
+def _fan_crossing_numpy(p, q, vertices, centroid) -> np.ndarray:
+    """NumPy reference of :func:`_fan_crossing` (all fan triangles at once)."""
+    d = q - p
+    e1 = vertices - centroid
+    e2 = np.roll(vertices, -1, axis=0) - centroid
+    h = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = np.where(np.abs(det) < 1e-300, np.nan, 1.0 / det)
+        s = p - centroid
+        u = (h @ s) * inverse
+        qv = np.cross(s, e1)
+        v = (qv @ d) * inverse
+        t = np.einsum("ij,ij->i", e2, qv) * inverse
+        hit = (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0) & (t >= 0.0) & (t <= 1.0)
+    best = float(t[hit].min()) if hit.any() else 0.5
+    return p + best * d
+
+
+def _step_numpy(k, path, bmag, omega, state, vertices, core_radius, normal, scale, alpha, beta, gamma,
+                rule, hysteresis, wire_tolerance, max_steps) -> int:
+    """NumPy reference of :func:`_step` on the loop's ``vertices`` (same stop codes, same buffers)."""
+    x = path[k]
+    point = x[None, :]
+    b = unit_field_numpy(point, vertices, core_radius)[0] * scale
+    bmag[k] = math.sqrt(float(b @ b))
+    omega[k] = solid_angle_numpy(point, vertices)[0]
+    if k > 0:
+        jump = omega[k] - omega[k - 1]
+        if abs(jump) > 2.0 * math.pi:
+            state[_LINKING] -= round(jump / (4.0 * math.pi))
+            state[_CROSS_INDEX] = k
+            state[_CROSS_X:_CROSS_Z + 1] = _fan_crossing_numpy(path[k - 1], x, vertices, vertices.mean(axis=0))
+            state[_PEAK] = max(bmag[k - 1], bmag[k])
+        state[_PEAK] = max(state[_PEAK], bmag[k])
+    if wire_distance_numpy(point, vertices)[0] < wire_tolerance:
+        return 3
+    if k > 0:
+        if rule == 0 and bmag[k] < bmag[k - 1]:
+            return 1
+        if rule == 1 and state[_LINKING] != 0 and bmag[k] < (1.0 - hysteresis) * state[_PEAK]:
+            return 1
+    if k >= max_steps:
+        return 2
+    normal_part = float(b @ normal)
+    w = alpha * (b - normal_part * normal) + beta * normal_part * normal
+    norm = math.sqrt(float(w @ w))
+    if not norm > 0.0 or not math.isfinite(norm):
+        return 4
+    path[k + 1] = x + gamma * w / norm
+    return 0
+
+
 def _new_buffers(start: np.ndarray, max_steps: int):
     path = np.empty((max_steps + 2, 3))
     path[0] = start
@@ -232,13 +298,26 @@ def insert(
         core_radius: Wire core radius [m] regularising the field near the wire.
     """
     start = _check_point(start, "start")
+    core_radius = checks.positive("core_radius", core_radius)
+    if not isinstance(params, InsertionParams):
+        raise ValueError(f"params must be InsertionParams, got {type(params).__name__}")
     if isinstance(loop, Loop):
         max_steps = _check_max_steps(max_steps)
         path, bmag, omega, state = _new_buffers(start, max_steps)
-        stop, code = _follow_static(path, bmag, omega, state, loop.vertices, core_radius, loop.plane().normal,
-                                    _K * params.current, params.alpha, params.beta, params.gamma,
-                                    _RULES[_check_rule(stopping)], _check_hysteresis(hysteresis),
-                                    _wire_tolerance(wire_tolerance, params), max_steps)
+        settings = (float(_K * params.current), float(params.alpha), float(params.beta), float(params.gamma),
+                    _RULES[_check_rule(stopping)], _check_hysteresis(hysteresis),
+                    _wire_tolerance(wire_tolerance, params), max_steps)
+        normal = np.ascontiguousarray(loop.plane().normal, dtype=np.float64)
+        if use_compiled():
+            stop, code = _follow_static(path, bmag, omega, state, loop.vertices, float(core_radius), normal,
+                                        *settings)
+        else:
+            stop, code = max_steps, 2
+            for k in range(max_steps + 1):
+                code = _step_numpy(k, path, bmag, omega, state, loop.vertices, float(core_radius), normal, *settings)
+                if code != 0:
+                    stop = k
+                    break
         return _result(path, bmag, state, stop, code)
     if not callable(loop):
         raise ValueError(f"loop must be a Loop or a callable step -> Loop, got {type(loop).__name__}")
@@ -277,7 +356,7 @@ class InsertionController:
         self._hysteresis = _check_hysteresis(hysteresis)
         self._wire_tolerance = _wire_tolerance(wire_tolerance, params)
         self._max_steps = _check_max_steps(max_steps)
-        self._core_radius = core_radius
+        self._core_radius = checks.positive("core_radius", core_radius)
         self._path, self._bmag, self._omega, self._state = _new_buffers(np.zeros(3), self._max_steps)
         self._k = 0
         self._code = 0
@@ -305,13 +384,18 @@ class InsertionController:
             raise ValueError(f"loop must be a Loop, got {type(loop).__name__}")
         k = self._k
         self._path[k] = _check_point(position, "position")
-        vx, vy, vz, core = _soa(loop.vertices, self._core_radius)
-        if self._scratch.shape[1] != len(vx):
-            self._scratch = np.empty((5, len(vx)))
         p = self.params
-        self._code = _step(k, self._path, self._bmag, self._omega, self._state, vx, vy, vz, core,
-                           loop.plane().normal, _K * p.current, p.alpha, p.beta, p.gamma, self._rule,
-                           self._hysteresis, self._wire_tolerance, self._max_steps, self._scratch)
+        settings = (float(_K * p.current), float(p.alpha), float(p.beta), float(p.gamma), self._rule,
+                    self._hysteresis, self._wire_tolerance, self._max_steps)
+        normal = np.ascontiguousarray(loop.plane().normal, dtype=np.float64)
+        buffers = (k, self._path, self._bmag, self._omega, self._state)
+        if use_compiled():
+            vx, vy, vz, core = _soa(loop.vertices, self._core_radius)
+            if self._scratch.shape[1] != len(vx):
+                self._scratch = np.empty((5, len(vx)))
+            self._code = _step(*buffers, vx, vy, vz, core, normal, *settings, self._scratch)
+        else:
+            self._code = _step_numpy(*buffers, loop.vertices, self._core_radius, normal, *settings)
         self._k = k + 1
         return None if self._code != 0 else self._path[k + 1].copy()
 
@@ -320,8 +404,16 @@ class InsertionController:
         return _result(self._path, self._bmag, self._state, max(self._k - 1, 0), self._code)
 
 
+class LoopProviderError(RuntimeError):
+    """A ``step -> Loop`` provider raised; the message names the step, the cause is chained."""
+
+
 def _provided(provider: LoopProvider, step: int) -> Loop:
-    loop = provider(step)
+    try:
+        loop = provider(step)
+    except Exception as error:
+        raise LoopProviderError(f"the loop provider failed at step {step}: {type(error).__name__}: {error}") \
+            from error
     if not isinstance(loop, Loop):
         raise ValueError(f"the loop provider returned {type(loop).__name__} at step {step}, not a Loop")
     return loop
@@ -340,29 +432,21 @@ def _result(path, bmag, state, stop: int, code: int) -> Insertion:
 
 
 def _check_max_steps(max_steps) -> int:
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
-    return int(max_steps)
+    return checks.integer("max_steps", max_steps, 1, checks.MAX_STEPS)
 
 
 def _check_rule(stopping) -> str:
-    if stopping not in _RULES:
-        raise ValueError(f"stopping must be one of {sorted(_RULES)}, got {stopping!r}")
-    return stopping
+    return checks.choice("stopping", stopping, sorted(_RULES))
 
 
 def _check_hysteresis(hysteresis) -> float:
-    if not (isinstance(hysteresis, (int, float)) and math.isfinite(hysteresis) and 0.0 <= hysteresis < 1.0):
-        raise ValueError(f"hysteresis must lie in [0, 1), got {hysteresis!r}")
-    return float(hysteresis)
+    return checks.number("hysteresis", hysteresis, 0.0, 1.0, high_open=True)
 
 
 def _wire_tolerance(wire_tolerance, params: InsertionParams) -> float:
     if wire_tolerance is None:
         return params.gamma / 4.0
-    if not (isinstance(wire_tolerance, (int, float)) and math.isfinite(wire_tolerance) and wire_tolerance >= 0.0):
-        raise ValueError(f"wire_tolerance must be >= 0 m, got {wire_tolerance!r}")
-    return float(wire_tolerance)
+    return checks.number("wire_tolerance", wire_tolerance, 0.0, unit="m")
 
 
 def weighted_field(points, loop: Loop, params: InsertionParams = InsertionParams(),
@@ -393,12 +477,4 @@ def next_reference(position, loop: Loop, params: InsertionParams = InsertionPara
 
 
 def _check_point(value, name: str) -> np.ndarray:
-    try:
-        point = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers [m], got {value!r}") from None
-    if point.shape != (3,):
-        raise ValueError(f"{name} must have shape (3,), got {point.shape}")
-    if not np.all(np.isfinite(point)):
-        raise ValueError(f"{name} must be finite, got {point.tolist()}")
-    return point
+    return checks.coordinates(name, value, "(3,)")

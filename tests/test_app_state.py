@@ -543,11 +543,12 @@ def test_teleoperation_moves_the_hand_and_reports_in_its_own_panel(app):
 def test_the_status_line_says_when_the_field_kernels_are_compiling(app, monkeypatch):
     import field
 
-    monkeypatch.setattr(field, "compiled_kernels_ready", lambda: False, raising=False)
+    assert field.compiled_kernels_ready()  # this process compiled them (or found them cached)
+    monkeypatch.setattr(field, "compiled_kernels_ready", lambda: False)  # as during a first start
     app.changed()
     app.latest()
-    assert "compiling" in app.status.text.content
-    monkeypatch.setattr(field, "compiled_kernels_ready", lambda: True, raising=False)
+    assert "compiling in the background" in app.status.text.content
+    monkeypatch.undo()
     app.changed()
     app.latest()
     assert "compiling" not in app.status.text.content
@@ -570,7 +571,7 @@ def test_busy_port_is_reported_not_changed(capsys):
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        assert not serve.port_is_free("127.0.0.1", port)
+        assert "already in use" in serve.bind_error("127.0.0.1", port)
         args = build_serve_args(["--port", str(port)])
         assert serve.run(args) == 2
     assert "already in use" in capsys.readouterr().err

@@ -24,8 +24,7 @@ class View:
         solution: The recompute.
         legend: |B| range [T] of the field-line colours.
         recompute_ms: Wall time of the whole recompute [ms].
-        compiling: The field kernels were not compiled yet (before or after this recompute).
-        compiled_now: This recompute waited for the field kernels to compile.
+        compiling: The compiled field kernels were not in use yet (the slower NumPy ones computed this).
         motion: What moves the robot, and the latest report of each mode.
     """
 
@@ -34,7 +33,6 @@ class View:
     legend: tuple[float, float]
     recompute_ms: float
     compiling: bool
-    compiled_now: bool
     motion: MotionStatus
 
 
@@ -45,16 +43,15 @@ class StatusLine:
         self.text = gui.add_markdown("**knotfield**: starting…")
 
     def compiling(self) -> None:
-        self.text.content = "**knotfield**: compiling the field kernels (first start: this can take a minute)…"
+        self.text.content = "**knotfield**: starting; the field kernels compile in the background (first start)…"
 
     def show(self, view: View, force: bool = False) -> None:
         solution = view.solution
         line = (f"**Recompute** {view.recompute_ms:.1f} ms · loop n = {solution.loop.n}, "
                 f"{len(view.snapshot.control_points)} control points")
-        if view.compiled_now:
-            line += " · this one included compiling the field kernels (first start)"
-        elif view.compiling:
-            line += " · field kernels still compiling: recomputes are slow until they are ready"
+        if view.compiling:
+            line += (" · the field kernels are compiling in the background (first start): until they are "
+                     "ready the slower NumPy ones compute")
         self.text.content = line
 
 
