@@ -120,29 +120,30 @@ def connect(port: int, count: int):
     return clients
 
 
-def everyone_updated(clients, control: str, expected, began: float, timeout: float = 10.0) -> float | None:
-    """Seconds from ``began`` until every client shows ``expected`` in ``control`` and the readout that goes
-    with it (the same on every client, changed from before the edit); None on timeout."""
+def everyone_updated(clients, control: str, expected, began: float, readout_before: str,
+                     timeout: float = 10.0) -> float | None:
+    """Seconds from ``began`` until every client shows ``expected`` in ``control`` and the new insertion readout
+    (changed from ``readout_before``, the same on every client); None if that did not happen within ``timeout``."""
     uuid, readout = clients[0].uuid(control), clients[0].markdown_uuid(READOUT)
     deadline = time.perf_counter() + timeout
     for client in clients:
-        if not client.wait(lambda c: c.values[uuid] == expected, max(0.0, deadline - time.perf_counter())):
+        left = max(0.0, deadline - time.perf_counter())
+        if not client.wait(lambda c: c.values[uuid] == expected and c.markdown[readout] != readout_before, left):
             return None
-    # the readout of the new state: wait until the clients agree and nothing changed for a moment
-    settled = _quiet(clients, readout, deadline)
-    if settled is None:
+    if not quiet(clients, [uuid, readout], deadline):
         return None
     return max(max(c.arrived.get(uuid, began), c.arrived.get(readout, began)) for c in clients) - began
 
 
-def _quiet(clients, uuid: str, deadline: float, quiet: float = 0.8) -> bool | None:
+def quiet(clients, uuids, deadline: float, pause: float = 1.0) -> bool:
+    """Until every client shows the same in each of ``uuids`` and nothing changed for ``pause`` [s]."""
     while time.perf_counter() < deadline:
-        texts = {c.markdown[uuid] for c in clients}
-        last = max(c.arrived.get(uuid, 0.0) for c in clients)
-        if len(texts) == 1 and time.perf_counter() - last > quiet:
+        same = all(len({repr(c.values.get(u, c.markdown.get(u))) for c in clients}) == 1 for u in uuids)
+        last = max(c.arrived.get(u, 0.0) for c in clients for u in uuids)
+        if same and time.perf_counter() - last > pause:
             return True
-        time.sleep(0.05)
-    return None
+        time.sleep(0.02)
+    return False
 
 
 def client_latencies(port: int, count: int, trials: int) -> dict[str, np.ndarray]:
@@ -151,15 +152,13 @@ def client_latencies(port: int, count: int, trials: int) -> dict[str, np.ndarray
     out = {"dropdown (Current)": [], "typed number (α)": []}
     try:
         time.sleep(1.0)
+        readout = clients[0].markdown_uuid(READOUT)
         for trial in range(trials):
-            side = "reversed" if trial % 2 == 0 else "forward"
-            began = clients[0].edit(clients[0].uuid("Current (side)"), side)
-            out["dropdown (Current)"].append(everyone_updated(clients, "Current (side)", side, began))
-            time.sleep(1.0)  # past the pause after which everything is re-sent
-            alpha = "1.3" if trial % 2 == 0 else "1.0"
-            began = clients[0].edit(clients[0].uuid("α (in-plane)"), alpha)
-            out["typed number (α)"].append(everyone_updated(clients, "α (in-plane)", alpha, began))
-            time.sleep(1.0)
+            for name, control, value in (("dropdown (Current)", "Current (side)", ("reversed", "forward")[trial % 2]),
+                                         ("typed number (α)", "α (in-plane)", ("1.3", "1.0")[trial % 2])):
+                before = clients[0].markdown[readout]
+                began = clients[0].edit(clients[0].uuid(control), value)
+                out[name].append(everyone_updated(clients, control, value, began, before))
     finally:
         for client in clients:
             client.close()
@@ -191,18 +190,18 @@ def soak(served: Served, count: int, seconds: float) -> tuple[list[tuple[float, 
                 samples.append((now, served.rss_mb()))
         last_edit = time.perf_counter()
         uuids = [clients[0].uuid(label) for label in labels] + [clients[0].markdown_uuid(READOUT)]
-
-        def same():
-            return all(len({repr(c.values.get(u, c.markdown.get(u))) for c in clients}) == 1 for u in uuids)
-
-        deadline = last_edit + 30.0
-        while time.perf_counter() < deadline and not same():
-            time.sleep(0.02)
-        converged = same()
-        took = time.perf_counter() - last_edit if converged else None
+        settled = quiet(clients, uuids, last_edit + 30.0, pause=2.0)
+        took = max(c.arrived.get(u, last_edit) for c in clients for u in uuids) - last_edit
+        truth = connect(served.port, 1)[0]  # a new client gets the server's state
+        try:
+            converged = settled and all(repr(c.values.get(u, c.markdown.get(u)))
+                                        == repr(truth.values.get(u, truth.markdown.get(u)))
+                                        for c in clients for u in uuids)
+        finally:
+            truth.close()
         time.sleep(3.0)
         samples.append((time.perf_counter() - began, served.rss_mb()))
-        return samples, converged and same(), took
+        return samples, converged, took if converged else None
     finally:
         for client in clients:
             client.close()

@@ -5,7 +5,9 @@ client's, read from the installed ``viser/infra/_infra.py``: per window an
 8-byte size, an 8-byte compressed size, a zstd-compressed msgpack
 ``{"messages": [...]}`` and binary buffers) and keeps its own copy of every
 GUI value and markdown, the way a browser tab in the background applies them.
-It edits the way the browser does: ``GuiUpdateMessage(uuid, {"value": ...})``.
+It reports a camera first (viser counts a connection as a client, and runs
+GUI callbacks for its edits, only after its first ``ViewerCameraMessage``), then
+edits the way the browser does: ``GuiUpdateMessage(uuid, {"value": ...})``.
 This is no public API of viser (there is none for a client); the benchmark
 fails loudly (KeyError on a label) if the format changes.
 """
@@ -55,6 +57,12 @@ class RawClient:
         self.replayed = threading.Event()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
+        self._send({"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (0.62, -0.52, 0.58),
+                    "fov": 1.0, "near": 0.01, "far": 100.0, "image_height": 480, "image_width": 640,
+                    "look_at": (0.12, 0.06, 0.33), "up_direction": (0.0, 0.0, 1.0)})
+
+    def _send(self, message: dict) -> None:
+        self._ws.send(msgspec.msgpack.encode(message))
 
     def _read(self) -> None:
         while not self._closed:
@@ -102,7 +110,7 @@ class RawClient:
         with self._cond:
             self.values[uuid] = value
             now = self.arrived[uuid] = time.perf_counter()
-        self._ws.send(msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}}))
+        self._send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
         return now
 
     def wait(self, predicate, timeout: float) -> bool:
