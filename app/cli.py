@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "robot": ("app.robot_cli", "play an exported trajectory on a (real or simulated) NAO, or dry-run it"),
     "tie": ("app.tie", "tie a knot in simulation and verify its type"),
     "serve": ("app.serve", "start the browser app (viser) on 127.0.0.1"),
+    "share": ("app.share.cli", "a static replay folder (and MP4/GIF) of a knotting run, viewable without knotfield"),
     "study": ("app.study", "reproduce the paper's experiments: noise, stopping, alphabeta"),
 }
 

@@ -53,6 +53,16 @@ def log_colors(magnitude: np.ndarray) -> tuple[np.ndarray, float, float]:
     return colormap((log_b - lo) / (hi - lo)), float(10**lo), float(10**hi)
 
 
+def vertex_colors(color) -> np.ndarray:
+    """Per-vertex colours (1, 2, 3) uint8 of one segment, to create a line-segments node with.
+
+    viser 1.1.1's client builds a line's material once: a node created with one
+    uniform colour keeps drawing white when per-vertex colours arrive later, so
+    nodes that will get per-vertex colours start with them.
+    """
+    return np.broadcast_to(np.asarray(color, np.uint8), (1, 2, 3)).copy()
+
+
 def path_segments(path: np.ndarray, reached: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Segments (S, 2, 3) of a path and their colours: unreached points in another colour."""
     segments = np.stack([path[:-1], path[1:]], axis=1)
@@ -93,6 +103,49 @@ def current_arrows(loop_vertices: np.ndarray, sign: float, count: int = _ARROWS)
                  sign * tangent, 0.022, 0.009)
 
 
+class RobotView:
+    """The robot's meshes (from its URDF) under one scene frame, ``root``.
+
+    Used by the app's :class:`Scene` and by the replays of ``app.share``: one way to
+    draw, place and pose the robot.
+    """
+
+    def __init__(self, server: viser.ViserServer, robot, root: str = "/robot") -> None:
+        from viser.extras import ViserUrdf
+
+        self.server = server
+        self.root = server.scene.add_frame(root, show_axes=False)  # ViserUrdf does not create its root
+        self.place(*robot.root_placement())
+        self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name=root)
+        self._lock = threading.Lock()
+        self._joint_poses: dict[str, np.ndarray] = {}
+
+    def place(self, position, wxyz) -> None:
+        """Put the URDF root at ``position`` [m] with orientation ``wxyz`` (world frame)."""
+        self.root.position, self.root.wxyz = position, wxyz
+
+    def pose(self, q: np.ndarray) -> None:
+        """Pose the robot at ``q`` [rad] (actuated joints in the URDF's order).
+
+        Like ``ViserUrdf.update_cfg``, but only the joint frames whose pose
+        changed are sent: a moving arm costs a few frames, not all 32.
+        """
+        with self._lock:
+            # viser 1.1.1 has no public per-joint access: read its yourdfpy model and joint frames.
+            urdf = self.urdf._urdf
+            urdf.update_cfg(q)
+            changed = []
+            for joint, frame in zip(self.urdf._joint_map_values, self.urdf._joint_frames):
+                pose = urdf.get_transform(joint.child, joint.parent, collision_geometry=False)
+                if not np.array_equal(self._joint_poses.get(joint.name), pose):
+                    self._joint_poses[joint.name] = pose
+                    changed.append((frame, SO3.from_matrix(pose[:3, :3]).wxyz, pose[:3, 3]))
+            with self.server.atomic():
+                for frame, wxyz, position in changed:
+                    frame.wxyz = wxyz
+                    frame.position = position
+
+
 class Scene:
     """All scene nodes of the app, shared by every connected browser.
 
@@ -106,8 +159,6 @@ class Scene:
     def __init__(self, server: viser.ViserServer, robot,
                  on_point_moved: Callable[[int, np.ndarray, object], None],
                  on_target_moved: Callable[[str, np.ndarray], None]) -> None:
-        from viser.extras import ViserUrdf
-
         self.server = server
         self._on_point_moved = on_point_moved
         scene = server.scene
@@ -115,21 +166,18 @@ class Scene:
         scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
                        plane="xy", cell_color=(200, 200, 200), section_color=(140, 140, 140))
         self._robot = robot
-        self.robot_root = scene.add_frame("/robot", show_axes=False)
-        self.place_robot()
-        self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name="/robot")
-        self._robot_lock = threading.Lock()
-        self._joint_poses: dict[str, np.ndarray] = {}
+        self.robot_view = RobotView(server, robot)
+        self.robot_root, self.urdf = self.robot_view.root, self.robot_view.urdf
 
         zero_segment = np.zeros((1, 2, 3))
         self.loop_line = scene.add_line_segments("/loop/wire", zero_segment, LOOP_COLOR, thickness=0.005)
         v, f = cones(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), 0.02, 0.008)
         self.arrows = scene.add_mesh_simple("/loop/arrows", v, f, color=LOOP_COLOR, flat_shading=True)
-        self.lines = scene.add_line_segments("/field_lines", zero_segment, (0, 0, 0), thickness=1.6,
+        self.lines = scene.add_line_segments("/field_lines", zero_segment, vertex_colors((0, 0, 0)), thickness=1.6,
                                              thickness_units="screen")
-        self.paths = scene.add_line_segments("/insertion/path", zero_segment, PATH_COLOR, thickness=3.5,
+        self.paths = scene.add_line_segments("/insertion/path", zero_segment, vertex_colors(PATH_COLOR), thickness=3.5,
                                              thickness_units="screen")
-        self.trail = scene.add_line_segments("/live/trail", zero_segment, TRAIL_COLOR, thickness=3.0,
+        self.trail = scene.add_line_segments("/live/trail", zero_segment, vertex_colors(TRAIL_COLOR), thickness=3.0,
                                              thickness_units="screen", visible=False)
         self.stop_markers = [scene.add_icosphere(f"/insertion/stop_{i}", radius=0.007, color=STOP_COLOR,
                                                  visible=False) for i in range(2)]
@@ -208,27 +256,11 @@ class Scene:
 
     def place_robot(self) -> None:
         """Put the whole robot where its base pose says (the knot timeline moves it while replaying)."""
-        self.robot_root.position, self.robot_root.wxyz = self._robot.root_placement()
+        self.robot_view.place(*self._robot.root_placement())
 
     def set_robot(self, q: np.ndarray) -> None:
-        """Pose the robot at ``q`` [rad] (actuated joints in the URDF's order).
-
-        Like ``ViserUrdf.update_cfg``, but only the joint frames whose pose
-        changed are sent: a moving arm costs a few frames, not all 32.
-        """
-        with self._robot_lock:
-            urdf = self.urdf._urdf
-            urdf.update_cfg(q)
-            changed = []
-            for joint, frame in zip(self.urdf._joint_map_values, self.urdf._joint_frames):
-                pose = urdf.get_transform(joint.child, joint.parent, collision_geometry=False)
-                if not np.array_equal(self._joint_poses.get(joint.name), pose):
-                    self._joint_poses[joint.name] = pose
-                    changed.append((frame, SO3.from_matrix(pose[:3, :3]).wxyz, pose[:3, 3]))
-            with self.server.atomic():
-                for frame, wxyz, position in changed:
-                    frame.wxyz = wxyz
-                    frame.position = position
+        """Pose the robot at ``q`` [rad] (actuated joints in the URDF's order); see :meth:`RobotView.pose`."""
+        self.robot_view.pose(q)
 
     def set_trail(self, paths: list[np.ndarray] | None) -> None:
         """The paths (each (K, 3) [m]) the hands actually took in live mode (None hides them)."""

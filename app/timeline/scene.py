@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from ..scene import log_colors
+from ..scene import log_colors, vertex_colors
 from .recording import SIDES, Recording, TimelineState
 
 ROPE_R0 = np.array([150, 20, 30], np.float64)  # rope colour at R0 ...
@@ -57,11 +57,11 @@ class TimelineScene:
         scene = server.scene
         self.root = scene.add_frame(root, show_axes=False, visible=False)
         zero = np.zeros((1, 2, 3), np.float32)
-        self.rope = scene.add_line_segments(f"{root}/rope", zero, ROPE_RF.astype(np.uint8), thickness=2 * rope_radius)
+        self.rope = scene.add_line_segments(f"{root}/rope", zero, vertex_colors(ROPE_RF), thickness=2 * rope_radius)
         self.ring = scene.add_line_segments(f"{root}/ring", zero, RING_COLOR, thickness=0.007)
         self.target = scene.add_line_segments(f"{root}/target", zero, TARGET_COLOR, thickness=4.0,
                                               thickness_units="screen", visible=False)
-        self.lines = scene.add_line_segments(f"{root}/field_lines", zero, (0, 0, 0), thickness=1.5,
+        self.lines = scene.add_line_segments(f"{root}/field_lines", zero, vertex_colors((0, 0, 0)), thickness=1.5,
                                              thickness_units="screen", visible=False)
         self.path_done = scene.add_line_segments(f"{root}/path/done", zero, PATH_DONE, thickness=3.5,
                                                  thickness_units="screen", visible=False)
