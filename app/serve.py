@@ -64,6 +64,9 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
         app.robot_panel = add_robot_panel(server, lambda: robot.to_cfg(app.state.snapshot().q), url=robot_url,
                                           speed_fraction=speed_fraction, max_jump=max_jump)
         app.timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot)
+        from .share.gui import add_insertion_share
+
+        app.share = add_insertion_share(server, app)  # Export insertion replay (.zip)
         if not app.worker.wait(timeout=60.0):  # the first recompute also warms the compiled kernels
             raise RuntimeError("the first recompute did not finish within 60 s")
     except BaseException:

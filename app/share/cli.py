@@ -67,7 +67,7 @@ def _check_video_path(path: Path | None, suffix: str, force: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     def fail(message: str) -> int:
-        print(f"knotfield share: {message}", file=sys.stderr)
+        print(f"knotfield share: error: {message}", file=sys.stderr)
         return 2
 
     from .replay import MAX_FPS
@@ -110,18 +110,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_folder(out: Path, recording, robot, fps: float) -> None:
-    from app.timeline.recording import knot_label
-
     from .folder import RECORDING, replay_files, write_folder
-    from .replay import END_HOLD, frame_times, record_run
+    from .replay import END_HOLD, describe_run, frame_times, record_run
 
     data, camera = record_run(recording, robot, fps)
-    title = f"knotfield: {knot_label(recording.knot)} ({'verified' if recording.success else 'not tied'})"
-    subtitle = (f"NAO ties {knot_label(recording.knot)} in a MuJoCo rope simulation, by the paper's steps "
-                f"(Marzinotto & Stork, Humanoids 2016): {recording.identity_text}. "
-                f"{recording.duration:.1f} s of simulated time.")
-    files = replay_files(data, camera, title, subtitle, folder=str(out))
-    total = write_folder(out, files)
+    title, subtitle = describe_run(recording)
+    total = write_folder(out, replay_files(data, camera, title, subtitle, folder=str(out)))
     frames = len(frame_times(recording.duration + END_HOLD, fps))
     print(f"wrote {out}/ ({total / 1e6:.2f} MB; {RECORDING} {len(data) / 1e6:.2f} MB: {frames} frames at "
           f"{fps:g} fps, {recording.duration + END_HOLD:.1f} s)")

@@ -128,6 +128,17 @@ def knot_caption(recording, t: float) -> str:
     return f"{title}\nStep {row.step.split('#')[0]}: {row.title}"
 
 
+def describe_run(recording) -> tuple[str, str]:
+    """Title and one-sentence description of a knotting run, for the replay's page."""
+    from app.timeline.recording import knot_label
+
+    name = knot_label(recording.knot)
+    title = f"knotfield: {name} ({'verified' if recording.success else 'not tied'})"
+    subtitle = (f"NAO ties the {name} in a MuJoCo rope simulation, step by step as in Marzinotto & Stork "
+                f"(Humanoids 2016): {recording.identity_text}; {recording.duration:.1f} s of simulated time.")
+    return title, subtitle
+
+
 def knot_camera(recording) -> Camera:
     """A view of the whole knot scene: from the robot's right, in front and above, at the rope."""
     rope = recording.rope.reshape(-1, 3)

@@ -25,6 +25,7 @@ import numpy as np
 import viser
 
 from ..guard import guarded
+from ..share.gui import add_timeline_share
 from .player import Player
 from .recording import Recording, knot_label, step_title
 from .runner import DISTURBANCES, Runner, RunSettings
@@ -152,6 +153,7 @@ class TimelinePanel:
                 self.export_csv = gui.add_button("Export steps (CSV)", icon=viser.Icon.DOWNLOAD)
                 self.upload = gui.add_upload_button("Load run (JSON)", icon=viser.Icon.UPLOAD,
                                                     mime_type="application/json")
+                self.share = add_timeline_share(self)  # Export replay (.zip), Export video (MP4)
         self.panel.dock_left()
         self.panel.set_width(430)
 
