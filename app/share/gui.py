@@ -106,7 +106,7 @@ class TimelineShare:
 
         def work(progress) -> bytes:
             panel.player.pause()
-            caption = Caption(panel.server, camera, name="/share/caption")
+            caption = Caption(panel.server, camera, name="/share/caption")  # sized for the user's view
 
             def show(t: float) -> bool:
                 if not panel.player.wait(panel.seek(min(t, rec.duration)), timeout=10.0):

@@ -27,7 +27,7 @@ FPS = 30.0  # frames per second of replay time [1/s]
 MAX_FPS = 60.0
 END_HOLD = 2.0  # the last frame, with the result, is held this long before the replay loops [s]
 MAX_DURATION = 600.0  # longest run a replay or video is made of [s] (18,000 frames at 30 fps)
-CAPTION_SCALE = 1.6  # caption font size: 12 px x this at an 800 px tall view
+CAPTION_SCALE = 1.6  # caption font size in a browser: 12 px x this
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -74,7 +74,7 @@ class Camera:
         """Where the caption label goes: the top centre of the view, at the look-at distance [m]."""
         distance = float(np.linalg.norm(np.subtract(self.look_at, self.position)))
         right, down, forward = self.axes().T
-        return np.asarray(self.position) + distance * (forward - 0.92 * math.tan(self.fov / 2) * down)
+        return np.asarray(self.position) + distance * (forward - 0.88 * math.tan(self.fov / 2) * down)
 
     def query(self) -> str:
         """URL parameters of the viser client that start the view here."""
@@ -92,12 +92,24 @@ class Camera:
         server.initial_camera.fov = self.fov
 
 
-class Caption:
-    """A text label at the top centre of a camera's view (sent only when its text changes)."""
+def caption_scale(height: int) -> float:
+    """Caption font scale for a video ``height`` [px] tall: lines about 1/36 of the frame."""
+    return max(0.5, height / 432.0)
 
-    def __init__(self, server, camera: Camera, name: str = "/caption") -> None:
+
+class Caption:
+    """A text label at the top centre of a camera's view (sent only when its text changes).
+
+    Args:
+        server: A viser server or client.
+        camera: The view it is placed in.
+        scale: Font size, 12 px x ``scale`` (constant on screen; see :func:`caption_scale` for videos).
+        name: Scene node name.
+    """
+
+    def __init__(self, server, camera: Camera, scale: float = CAPTION_SCALE, name: str = "/caption") -> None:
         self.handle = server.scene.add_label(name, " ", position=camera.caption_point(), anchor="top-center",
-                                             font_screen_scale=CAPTION_SCALE)
+                                             font_screen_scale=scale)
         self.text = " "
 
     def show(self, text: str) -> bool:
@@ -204,9 +216,11 @@ class KnotReplay:
         robot: The ``robots.Robot`` the run was made with (joint names must match).
         recording: The run.
         camera: The view (default :func:`knot_camera`); the caption sits at its top centre.
+        caption: The caption's font scale (see :class:`Caption`).
     """
 
-    def __init__(self, server, robot, recording, camera: Camera | None = None) -> None:
+    def __init__(self, server, robot, recording, camera: Camera | None = None,
+                 caption: float = CAPTION_SCALE) -> None:
         from app.scene import RobotView
         from app.timeline.panel import RootPlacer
         from app.timeline.scene import TimelineScene
@@ -226,7 +240,7 @@ class KnotReplay:
         self._neutral = robot.neutral()
         self.knot = TimelineScene(server)
         self.knot.visible = True
-        self.caption = Caption(server, self.camera)
+        self.caption = Caption(server, self.camera, caption)
 
     @property
     def duration(self) -> float:

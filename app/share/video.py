@@ -224,14 +224,15 @@ def knot_video(recording, robot, size: tuple[int, int] = VIDEO_SIZE, fps: float 
 
     Raises BrowserUnavailable without chromium, ValueError for bad arguments.
     """
-    from .replay import FPS, KnotReplay, frame_times, quiet_server
+    from .replay import FPS, KnotReplay, caption_scale, frame_times, quiet_server
 
     if mp4 is None and gif is None:
         raise ValueError("no output: give an MP4 or a GIF path")
     fps = FPS if fps is None else float(fps)
     size = parse_size(f"{size[0]}x{size[1]}")
     with quiet_server() as server, headless_client(server, size, browser) as client:
-        replay = KnotReplay(client, robot, recording)  # the client's own scene: draws and renders stay in order
+        # on the client's own scene: draws and render requests stay in order
+        replay = KnotReplay(client, robot, recording, caption=caption_scale(size[1]))
         times = frame_times(replay.duration, fps)
         replay.show(0.0)
         settle(client, replay.camera, size)

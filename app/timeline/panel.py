@@ -160,7 +160,7 @@ class TimelinePanel:
         g = self._guarded
         self.run.on_click(g(lambda e: self.request_run(e.client)))
         self.cancel.on_click(g(lambda e: self.runner.cancel()))
-        self.knot.on_update(g(lambda e: self._settings_changed()))
+        self.knot.on_update(g(lambda e: None if self._is_quiet() else self._settings_changed()))  # upload: keep it
         for handle in (self.disturbance, self.amount, self.turn_base, self.seed):
             handle.on_update(g(lambda e: self._settings_changed()))
         self.play.on_click(g(lambda e: self.toggle_play()))
