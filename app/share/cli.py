@@ -86,11 +86,12 @@ def run(args: argparse.Namespace) -> int:
         return fail(str(error))
     if (args.video or args.gif) and (problem := chromium_problem()):
         return fail(problem)
+    created = False
     if args.out is not None:
         from .folder import prepare_folder
 
         try:
-            prepare_folder(args.out, args.force)
+            created = prepare_folder(args.out, args.force)
         except FileExistsError as error:
             return fail(str(error))
         except OSError as error:
@@ -105,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
         if args.video or args.gif:
             _write_video(args, recording, robot, size)
     except (ValueError, OSError, BrowserUnavailable) as error:
+        if created and not any(args.out.iterdir()):
+            args.out.rmdir()  # leave nothing behind that was not there
         return fail(str(error))
     return 0
 

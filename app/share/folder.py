@@ -88,20 +88,23 @@ def replay_files(recording: bytes, camera, title: str, subtitle: str = "", folde
     return {"index.html": index.encode(), VIEWER: viser_client(), RECORDING: recording, "README.txt": readme.encode()}
 
 
-def prepare_folder(out: Path, force: bool) -> None:
+def prepare_folder(out: Path, force: bool) -> bool:
     """Make ``out`` ready for a replay: created if missing; an existing folder with files in it is
     only reused with ``force`` (then the replay's own files are replaced, nothing else is touched).
 
-    Raises FileExistsError (without ``force``) and OSError (not a folder, not writable).
+    Returns whether the folder was created. Raises FileExistsError (without ``force``) and
+    OSError (not a folder, not writable).
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"{out} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not force:
         raise FileExistsError(f"{out} exists and is not empty; pass --force to replace the replay in it")
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(dir=out, prefix=".knotfield-", delete=True):
         pass  # writable
+    return created
 
 
 def write_folder(out: Path, files: dict[str, bytes]) -> int:

@@ -123,8 +123,14 @@ class VideoFiles:
         return self
 
     def __exit__(self, kind, value, traceback) -> None:
+        errors = []
         for encoder in self._encoders:
-            encoder.finish(ok=kind is None)
+            try:
+                encoder.finish(ok=kind is None)
+            except Exception as error:  # finish the others; report the first
+                errors.append(error)
+        if errors and kind is None:
+            raise errors[0]
 
 
 # ---------------------------------------------------------------- rendering
