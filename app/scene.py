@@ -55,6 +55,17 @@ def log_colors(magnitude: np.ndarray) -> tuple[np.ndarray, float, float]:
     return colormap((log_b - lo) / (hi - lo)), float(10**lo), float(10**hi)
 
 
+def vertex_colors(color, count: int = 1) -> np.ndarray:
+    """One colour per segment end, (count, 2, 3) uint8.
+
+    Line-segment nodes are always given per-vertex colours, also when created:
+    viser 1.1.1's client builds a line's material once, and a node created with
+    a single (3,) colour kept drawing white or grey when per-vertex colours
+    arrived later (checked in chromium, also in a browser that reconnected).
+    """
+    return np.broadcast_to(np.asarray(color, np.uint8), (count, 2, 3)).copy()
+
+
 def path_segments(path: np.ndarray, reached: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Segments (S, 2, 3) of a path and their colours: unreached points in another colour."""
     segments = np.stack([path[:-1], path[1:]], axis=1)
@@ -95,15 +106,34 @@ def current_arrows(loop_vertices: np.ndarray, sign: float, count: int = _ARROWS)
                  sign * tangent, 0.022, 0.009)
 
 
-def _colors(count: int, color) -> np.ndarray:
-    """One colour per segment end, (count, 2, 3) uint8.
+class RobotView:
+    """The robot's meshes (from its URDF) under one scene frame, ``root``.
 
-    Line-segment nodes are always given per-vertex colours, also when created:
-    a node created with a single (3,) colour and given per-vertex colours only
-    seconds later showed grey lines in a browser that (re)connected meanwhile
-    (checked in chromium against viser 1.1.1).
+    Used by the app's :class:`Scene` and by the replays of ``app.share``: one way to
+    draw, place and pose the robot.
     """
-    return np.broadcast_to(np.asarray(color, np.uint8), (count, 2, 3)).copy()
+
+    def __init__(self, server: viser.ViserServer, robot, root: str = "/robot") -> None:
+        from viser.extras import ViserUrdf
+
+        self.server = server
+        self.root = server.scene.add_frame(root, show_axes=False)  # ViserUrdf does not create its root
+        self.place(*robot.root_placement())
+        self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name=root)
+        self._lock = threading.Lock()
+
+    def place(self, position, wxyz) -> None:
+        """Put the URDF root at ``position`` [m] with orientation ``wxyz`` (world frame)."""
+        self.root.position, self.root.wxyz = position, wxyz
+
+    def pose(self, q: np.ndarray) -> None:
+        """Pose the robot at ``q`` [rad], one angle per joint of ``robot.joint_names``.
+
+        ``ViserUrdf.update_cfg`` inside one ``server.atomic()``: viser sends
+        only the joint frames whose pose changed, all in one message window.
+        """
+        with self._lock, self.server.atomic():
+            self.urdf.update_cfg(np.asarray(q, dtype=np.float64))
 
 
 class InsertionScene:
@@ -121,8 +151,6 @@ class InsertionScene:
                  on_point_moved: Callable[[int, np.ndarray, object], None],
                  on_start_moved: Callable[[str, np.ndarray, object], None],
                  on_target_moved: Callable[[str, np.ndarray], None]) -> None:
-        from viser.extras import ViserUrdf
-
         self.server = server
         self._on_point_moved = on_point_moved
         # first: a browser connecting while the rest is built still gets this camera
@@ -133,24 +161,22 @@ class InsertionScene:
         scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
                        plane="xy", cell_color=(200, 200, 200), section_color=(140, 140, 140))
         self._robot = robot
-        self.robot_root = scene.add_frame("/robot", show_axes=False)
-        self.place_robot()
-        self.urdf = ViserUrdf(server, urdf_or_path=robot.visual_urdf(), root_node_name="/robot")
+        self.robot_view = RobotView(server, robot)
+        self.robot_root, self.urdf = self.robot_view.root, self.robot_view.urdf
         if tuple(self.urdf.get_actuated_joint_names()) != tuple(robot.joint_names):
             raise ValueError("the drawn URDF's actuated joints differ from the robot model's")
-        self._robot_lock = threading.Lock()
 
         zero_segment = np.zeros((1, 2, 3))
-        self.loop_line = scene.add_line_segments("/loop/wire", zero_segment, _colors(1, LOOP_COLOR), thickness=0.005)
+        self.loop_line = scene.add_line_segments("/loop/wire", zero_segment, vertex_colors(LOOP_COLOR), thickness=0.005)
         v, f = cones(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), 0.02, 0.008)
         self.arrows = scene.add_mesh_simple("/loop/arrows", v, f, color=LOOP_COLOR, flat_shading=True)
         self.remove_marker = scene.add_icosphere("/loop/remove_marker", radius=0.011, color=REMOVE_COLOR,
                                                  opacity=0.55, visible=False)
-        self.lines = scene.add_line_segments("/field_lines", zero_segment, _colors(1, (0, 0, 0)), thickness=1.6,
+        self.lines = scene.add_line_segments("/field_lines", zero_segment, vertex_colors((0, 0, 0)), thickness=1.6,
                                              thickness_units="screen", visible=False)
-        self.paths = scene.add_line_segments("/insertion/path", zero_segment, _colors(1, PATH_COLOR), thickness=3.5,
+        self.paths = scene.add_line_segments("/insertion/path", zero_segment, vertex_colors(PATH_COLOR), thickness=3.5,
                                              thickness_units="screen", visible=False)
-        self.trail = scene.add_line_segments("/live/trail", zero_segment, _colors(1, TRAIL_COLOR), thickness=3.0,
+        self.trail = scene.add_line_segments("/live/trail", zero_segment, vertex_colors(TRAIL_COLOR), thickness=3.0,
                                              thickness_units="screen", visible=False)
         self.stop_markers = [scene.add_icosphere(f"/insertion/stop_{i}", radius=0.007, color=STOP_COLOR,
                                                  visible=False) for i in range(2)]
@@ -191,7 +217,7 @@ class InsertionScene:
 
         with self.server.atomic():
             self.loop_line.points = wire
-            self.loop_line.colors = _colors(len(wire), LOOP_COLOR)
+            self.loop_line.colors = vertex_colors(LOOP_COLOR, len(wire))
             self.arrows.vertices = arrow_v
             self.arrows.faces = arrow_f
             if len(solution.segments):
@@ -245,16 +271,11 @@ class InsertionScene:
 
     def place_robot(self) -> None:
         """Put the whole robot where its base pose says (the knot timeline moves it while replaying)."""
-        self.robot_root.position, self.robot_root.wxyz = self._robot.root_placement()
+        self.robot_view.place(*self._robot.root_placement())
 
     def set_robot(self, q: np.ndarray) -> None:
-        """Pose the drawn robot at ``q`` [rad], one angle per joint of ``robot.joint_names``.
-
-        ``ViserUrdf.update_cfg`` inside one ``server.atomic()``: viser sends
-        only the joint frames whose pose changed, all in one message window.
-        """
-        with self._robot_lock, self.server.atomic():
-            self.urdf.update_cfg(np.asarray(q, dtype=np.float64))
+        """Pose the drawn robot at ``q`` [rad]; see :meth:`RobotView.pose`."""
+        self.robot_view.pose(q)
 
     def set_trail(self, paths: list[np.ndarray] | None) -> None:
         """The paths (each (K, 3) [m]) the hands actually took in live mode (None hides them)."""
@@ -265,7 +286,7 @@ class InsertionScene:
         segments = np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in paths])
         with self.server.atomic():
             self.trail.points = segments
-            self.trail.colors = _colors(len(segments), TRAIL_COLOR)
+            self.trail.colors = vertex_colors(TRAIL_COLOR, len(segments))
             self.trail.visible = True
 
     def show_targets(self, positions: dict[str, np.ndarray] | None) -> None:

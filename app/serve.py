@@ -112,6 +112,9 @@ def start(host: str = "127.0.0.1", port: int = 8080, urdf: str | None = None, pa
                                           speed_fraction=speed_fraction, max_jump=max_jump,
                                           heartbeat_timeout=heartbeat_timeout)
         app.timeline = add_timeline_panel(server, robot, set_robot_q=app.scene.set_robot)
+        from .share.gui import add_insertion_share
+
+        app.share = add_insertion_share(server, app)  # Export insertion replay (.zip)
         if not app.worker.wait(timeout=60.0):  # the scene is drawn before "ready" is printed
             raise RuntimeError("the first recompute did not finish within 60 s")
     except BaseException:

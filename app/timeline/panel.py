@@ -33,6 +33,7 @@ import viser
 
 from ..guard import guarded
 from ..guard import notify as notify_client
+from ..share.gui import add_timeline_share
 from .player import Player
 from .recording import Recording, knot_label, step_title
 from .runner import DISTURBANCES, MAX_PANEL_TRIALS, Runner, RunSettings
@@ -177,13 +178,14 @@ class TimelinePanel:
                 self.export_csv = gui.add_button("Export steps (CSV)", icon=viser.Icon.DOWNLOAD)
                 self.upload = gui.add_upload_button("Load run (JSON)", icon=viser.Icon.UPLOAD,
                                                     mime_type="application/json")
+                self.share = add_timeline_share(self)  # Export replay (.zip), Export video (MP4)
         self.panel.dock_left()
         self.panel.set_width(430)
 
         g = self._guarded
         self.run.on_click(g(lambda e: self.request_run(e.client)))
         self.cancel.on_click(g(lambda e: self.runner.cancel()))
-        self.knot.on_update(g(lambda e: self._settings_changed()))
+        self.knot.on_update(g(lambda e: None if self._is_quiet() else self._settings_changed()))  # upload: keep it
         for handle in (self.disturbance, self.amount, self.turn_base, self.seed, self.trials):
             handle.on_update(g(lambda e: self._settings_changed()))
         self.frame.on_click(g(lambda e: self.frame_knot(e.client)))
