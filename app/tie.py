@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 MAX_TRIALS = 10_000
@@ -109,6 +110,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def check_export_path(path: str) -> None:
+    """Refuse, before any simulation, an ``--export`` file that could not be written (ValueError says why)."""
+    from pathlib import Path
+
+    target = Path(path)
+    if target.is_dir():
+        raise ValueError(f"--export {path}: is a directory, not a file")
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise ValueError(f"--export {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"--export {path}: the folder {folder} is not writable")
+    if target.exists() and not os.access(target, os.W_OK):
+        raise ValueError(f"--export {path}: the file exists and is not writable")
+
+
 def _error(message: str) -> int:
     print(f"knotfield tie: error: {message}", file=sys.stderr)
     return 2
@@ -121,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
         if args.trials is None:
             recipe(args.knot)
             disturb = Disturbance.parse(args.disturb) if args.disturb else None
+            if args.export:
+                check_export_path(args.export)
         else:
             names = sorted(RECIPES) if args.knot == "all" else [k.strip() for k in args.knot.split(",") if k.strip()]
             knots = list(dict.fromkeys(recipe(k).knot for k in names))

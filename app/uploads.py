@@ -25,6 +25,7 @@ viser 1.1.1 with :mod:`app.access`, and tested with real uploads):
 from __future__ import annotations
 
 import threading
+import traceback
 from collections.abc import Callable
 
 from viser import UploadedFile, _messages
@@ -44,7 +45,10 @@ def add_limited_upload(server, gui, label: str, max_bytes: int,
     """``gui.add_upload_button(label, ...)`` whose files over ``max_bytes`` are refused on announcement.
 
     ``on_content(client, content)`` runs for an accepted file (in viser's thread
-    pool); ``on_refused(client, message)`` for a refused one. Returns the handle.
+    pool); ``on_refused(client, message)`` for a refused one: over the limit, or
+    one whose content ``on_content`` rejected with a ``ValueError`` (its message
+    says why; any other error is a bug and its traceback is printed too).
+    Returns the handle.
     """
     handle = gui.add_upload_button(label, **button_options)
     with _lock:
@@ -62,7 +66,12 @@ def add_limited_upload(server, gui, label: str, max_bytes: int,
             on_refused(event.client, f"{label}: the file is {_megabytes(len(content))}, "
                        f"over the limit of {_megabytes(max_bytes)}")
             return
-        on_content(event.client, content)
+        try:
+            on_content(event.client, content)
+        except Exception as error:
+            if not isinstance(error, ValueError):
+                traceback.print_exc()
+            on_refused(event.client, f"{label}: {error}")
 
     return handle
 

@@ -204,8 +204,14 @@ def test_malformed_loop_upload_is_reported_and_the_server_still_answers(page, ur
         page.get_by_role("button", name="Import loop (JSON)").click()
     chooser.value.set_files(
         files=[{"name": "bad.json", "mimeType": "application/json", "buffer": b'{"control_points": [[0, 0, 0]]'}])
-    page.get_by_text("Not applied").first.wait_for(timeout=20_000)
+    page.get_by_text("Not imported").first.wait_for(timeout=20_000)
     assert page.get_by_text("not valid JSON").first.is_visible()
+    # over the 1 MB limit: refused when the browser announces the size, and the button works again
+    with page.expect_file_chooser() as chooser:
+        page.get_by_role("button", name="Import loop (JSON)").click()
+    chooser.value.set_files(files=[{"name": "big.json", "mimeType": "application/json", "buffer": b" " * 3_000_000}])
+    page.get_by_text("over the limit of 1.0 MB; nothing was read").first.wait_for(timeout=20_000)
+    assert eventually(lambda: page.get_by_role("button", name="Import loop (JSON)").is_enabled())
     assert urllib.request.urlopen(url, timeout=10).status == 200
     assert export_json(page)["format"] == "knotfield.trajectory"  # the app still computes
 

@@ -67,10 +67,15 @@ def typed(app, box, text: str) -> None:
 
 
 def upload(app, content: bytes) -> None:
-    """An upload to the Import loop button, through the panel's guarded callback."""
-    event = SimpleNamespace(client=None, target=SimpleNamespace(value=SimpleNamespace(name="loop.json",
-                                                                                     content=content)))
-    app.guarded(panel(app, LoopPanel).on_import)(event)
+    """A file arriving at the Import loop button: its upload callbacks run as viser runs them.
+
+    viser has no public way to deliver an upload without a browser (the browser
+    tests do it for real); here the handle's value is set and its callbacks called.
+    """
+    handle = panel(app, LoopPanel).import_loop
+    handle._impl.value = viser.UploadedFile("loop.json", content)
+    for callback in handle._impl.update_cb:
+        callback(SimpleNamespace(client=None, target=handle))
 
 
 def readout(app) -> str:
@@ -431,7 +436,8 @@ def test_malformed_upload_is_reported_and_leaves_the_loop(app):
     before = app.state.snapshot().control_points
     for content in (b"{oops", b'{"control_points": [[0,0,0],[1,0,0]]}', b"x" * 2_000_000):
         upload(app, content)
-        assert app.messages[-1][0] == "Not applied"
+        assert app.messages[-1][0] == "Not imported"
+        assert panel(app, LoopPanel).import_loop.value.content == b""  # nothing kept
         assert np.array_equal(app.state.snapshot().control_points, before)
 
 

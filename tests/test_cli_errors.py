@@ -56,6 +56,32 @@ def test_bad_options(argv, words, capsys):
     assert words in one_line_error(argv, capsys)
 
 
+@pytest.mark.parametrize("argv, words", [
+    (["tie", "3_1", "--seed", "-5"], "--seed must lie in [0, 2**32), got -5"),
+    (["tie", "3_1", "--max-time", "nan"], "--max-time must lie in (0, 600] s, got nan"),
+    (["tie", "3_1", "--max-time", "0"], "--max-time must lie in (0, 600] s, got 0"),
+    (["tie", "3_1", "--max-time", "soon"], "--max-time must be a number of seconds"),
+    (["tie", "9_9"], "9_9"),
+    (["tie", "3_1", "--trials", "0"], "--trials must lie in [1, 10000], got 0"),
+    (["tie", "3_1", "--disturb", "wave-parallel:7"], "wave-parallel"),
+])
+def test_bad_tie_options(argv, words, capsys):
+    assert words in one_line_error(argv, capsys)
+
+
+def test_tie_refuses_an_export_it_could_not_write_before_simulating(tmp_path, capsys, monkeypatch):
+    import robots.knotting
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated although the export could not be written")
+
+    monkeypatch.setattr(robots.knotting, "tie", no_simulation)
+    missing = tmp_path / "no_such_folder" / "run.json"
+    assert "the folder" in one_line_error(["tie", "3_1", "--export", str(missing)], capsys)
+    assert "is a directory, not a file" in one_line_error(["tie", "3_1", "--export", str(tmp_path)], capsys)
+    assert not missing.parent.exists()
+
+
 def test_a_directory_is_not_a_urdf(tmp_path, capsys):
     assert "is a directory, not a URDF file" in one_line_error(["serve", "--urdf", str(tmp_path), "--port", "0"],
                                                                capsys)

@@ -231,6 +231,24 @@ def test_a_damaged_export_names_the_problem(panel):
         Recording.from_export(data)
 
 
+@pytest.mark.parametrize("times", ["all equal", "first two equal", "backwards", "negative"])
+def test_a_plain_export_with_bad_sample_times_is_refused_by_name(panel, times):
+    data = panel.recording.to_export()
+    del data["timeline"]
+    t = data["joint_trajectory"]["time"]
+    if times == "all equal":
+        t[:] = [1.0] * len(t)
+    elif times == "first two equal":
+        t[1] = t[0]
+    elif times == "backwards":
+        t[5], t[6] = t[6], t[5]
+    else:
+        t[0] = -1.0
+    with pytest.raises(ValueError, match=r"joint_trajectory\.time: sample times must start at 0 s or later and "
+                                         r"increase strictly"):
+        Recording.from_export(data)
+
+
 def test_a_plain_knotting_export_replays_with_derived_states(panel):
     data = panel.recording.to_export()
     del data["timeline"]
@@ -327,3 +345,16 @@ def test_the_run_json_has_format_and_units(panel):
     bad = dict(data, format="something.else")
     with pytest.raises(ValueError, match="export.format"):
         Recording.from_export(bad)
+
+
+def test_the_load_button_reports_a_refused_file_and_keeps_nothing(panel):
+    kept, client = panel.recording, FakeClient()
+    handle = panel.upload
+    # no browser here: set the file and run the button's upload callbacks as viser does (the browser
+    # tests upload for real)
+    handle._impl.value = viser.UploadedFile("run.json", b"{not json")
+    for callback in handle._impl.update_cb:
+        callback(SimpleNamespace(client=client, target=handle))
+    title, body = client.notes[-1]
+    assert title == "Not loaded" and "not valid JSON" in body
+    assert panel.recording is kept and handle.value.content == b""

@@ -6,6 +6,7 @@ import viser
 
 from .. import export
 from ..state import CUSTOM, PRESET_CHOICES
+from ..uploads import add_limited_upload
 from . import View
 
 
@@ -53,20 +54,21 @@ class LoopPanel:
                                                 export.loop_json(snapshot.control_points, snapshot.n),
                                                 save_immediately=True)
 
-            self.import_loop = gui.add_upload_button(
-                "Import loop (JSON)", icon=viser.Icon.UPLOAD, mime_type="application/json",
+            self.import_loop = add_limited_upload(
+                app.server, gui, "Import loop (JSON)", export.MAX_UPLOAD_BYTES, self.on_import,
+                lambda client, message: app.notify(client, "Not imported", message, error=True),
+                icon=viser.Icon.UPLOAD, mime_type="application/json",
                 hint=f"A knotfield loop file or a list of [x, y, z] points [m], at most {export.MAX_UPLOAD_BYTES:,} "
                      "bytes")
-            self.import_loop.on_upload(g(self.on_import))
 
-    def on_import(self, event) -> None:
+    def on_import(self, client, content: bytes) -> None:
         """Replace the loop by an uploaded one; a bad file leaves the loop as it is (ValueError says why)."""
-        points, n = export.parse_loop(event.target.value.content)
+        points, n = export.parse_loop(content)
         self.app.state.set_points(points)
         if n is not None:
             self.app.state.update(n=n)
         self.app.changed()
-        self.app.notify(event.client, "Loop imported", f"{len(points)} control points" +
+        self.app.notify(client, "Loop imported", f"{len(points)} control points" +
                         (f", n = {n}" if n is not None else ""))
 
     def show(self, view: View, force: bool = False) -> None:

@@ -34,6 +34,7 @@ import viser
 from ..guard import guarded
 from ..guard import notify as notify_client
 from ..share.gui import add_timeline_share
+from ..uploads import add_limited_upload
 from .player import Player
 from .recording import Recording, knot_label, step_title
 from .runner import DISTURBANCES, MAX_PANEL_TRIALS, Runner, RunSettings
@@ -41,7 +42,7 @@ from .scene import TimelineScene
 
 SPEEDS = {"0.25×": 0.25, "0.5×": 0.5, "1×": 1.0, "2×": 2.0, "4×": 4.0}
 NO_STEP = "(jump to a step)"
-MAX_UPLOAD_BYTES = 64 * 1024 * 1024
+MAX_UPLOAD_BYTES = 64_000_000  # a knotting run export [bytes]
 _WORDS = {"RUNNING": "running", "SUCCESS": "success", "FAILURE": "failure", "INVALID": "idle"}
 _MARKS = {"RUNNING": "▶", "SUCCESS": "+", "FAILURE": "x", "INVALID": "·"}  # plain glyphs: no emoji font needed
 FOLLOW_YAW = 0.05  # [rad] the view turns with the base in steps this small (smoothly, only while it turns)
@@ -176,8 +177,11 @@ class TimelinePanel:
             with gui.add_folder("Files"):
                 self.export_json = gui.add_button("Export run (JSON)", icon=viser.Icon.DOWNLOAD)
                 self.export_csv = gui.add_button("Export steps (CSV)", icon=viser.Icon.DOWNLOAD)
-                self.upload = gui.add_upload_button("Load run (JSON)", icon=viser.Icon.UPLOAD,
-                                                    mime_type="application/json")
+                self.upload = add_limited_upload(
+                    self.server, gui, "Load run (JSON)", MAX_UPLOAD_BYTES, self.load_upload,
+                    lambda client, message: self.notify(client, "Not loaded", message, error=True),
+                    icon=viser.Icon.UPLOAD, mime_type="application/json",
+                    hint=f"A knotting run exported as JSON, at most {MAX_UPLOAD_BYTES // 1_000_000} MB")
                 self.share = add_timeline_share(self)  # Export replay (.zip), Export video (MP4)
         self.panel.dock_left()
         self.panel.set_width(430)
@@ -198,7 +202,6 @@ class TimelinePanel:
         self.show_scene.on_update(g(lambda e: self._show_scene(bool(e.target.value))))
         self.export_json.on_click(g(lambda e: self.download(e.client, "json")))
         self.export_csv.on_click(g(lambda e: self.download(e.client, "csv")))
-        self.upload.on_upload(g(lambda e: self.load_upload(e.client, e.target.value.content)))
 
     def _guarded(self, callback):
         return guarded(callback, self.notify)
@@ -377,7 +380,8 @@ class TimelinePanel:
     def load_upload(self, client, content: bytes) -> Recording:
         """Replay an uploaded export; a wrong or corrupt file is rejected (ValueError) and changes nothing."""
         if len(content) > MAX_UPLOAD_BYTES:
-            raise ValueError(f"file too large ({len(content) / 1e6:.0f} MB; at most {MAX_UPLOAD_BYTES // 2**20} MB)")
+            raise ValueError(f"file too large ({len(content) / 1e6:.0f} MB; "
+                             f"at most {MAX_UPLOAD_BYTES // 1_000_000} MB)")
         try:
             recording = Recording.from_json(content)
             self.load(recording, None)

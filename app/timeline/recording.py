@@ -402,6 +402,9 @@ class Recording:
         m, j = len(times), len(self.joint_names)
         if m == 0:
             raise ValueError("export.joint_trajectory.time: the run has no samples")
+        if times[0] < 0 or np.any(np.diff(times) <= 0):
+            raise ValueError("export.joint_trajectory.time: sample times must start at 0 s or later and increase "
+                             "strictly (two samples share a time, or time runs backwards)")
         self.times = _frozen(times)
         layout = data.get("layout") if isinstance(data.get("layout"), dict) else {}
         self.control_dt = float(layout.get("control_dt", 0.02))
