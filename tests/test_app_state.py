@@ -191,6 +191,8 @@ def test_presets_and_reset_go_in_front_of_the_chest_wherever_the_loop_was():
     (b'{"control_points": [[0, 0], [1, 0], [0, 1]]}', "triples"),
     (b'{"points": []}', "control_points"),
     (b'"a string"', "expected"),
+    (b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+    (b'{"control_points": [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], "n": 64.5}', "n"),
 ])
 def test_parse_loop_rejects_with_a_reason(content, reason):
     with pytest.raises(ValueError, match=reason):
@@ -201,6 +203,9 @@ def test_loop_json_round_trips():
     points = preset_points("trefoil")
     parsed, n = export.parse_loop(export.loop_json(points, 96))
     assert np.allclose(parsed, points) and n == 96
+    document = json.loads(export.loop_json(points, 96))
+    document["n"] = 96.0  # a whole number written as a float is still a whole number
+    assert export.parse_loop(json.dumps(document).encode())[1] == 96
 
 
 # ------------------------------------------------------------- the worker
