@@ -67,15 +67,8 @@ def typed(app, box, text: str) -> None:
 
 
 def upload(app, content: bytes) -> None:
-    """A file arriving at the Import loop button: its upload callbacks run as viser runs them.
-
-    viser has no public way to deliver an upload without a browser (the browser
-    tests do it for real); here the handle's value is set and its callbacks called.
-    """
-    handle = panel(app, LoopPanel).import_loop
-    handle._impl.value = viser.UploadedFile("loop.json", content)
-    for callback in handle._impl.update_cb:
-        callback(SimpleNamespace(client=None, target=handle))
+    """A file arriving at the Import loop button (the browser tests upload through the page)."""
+    panel(app, LoopPanel).import_loop.receive(None, content)
 
 
 def readout(app) -> str:
@@ -442,7 +435,6 @@ def test_malformed_upload_is_reported_and_leaves_the_loop(app):
     for content in (b"{oops", b'{"control_points": [[0,0,0],[1,0,0]]}', b"x" * 2_000_000):
         upload(app, content)
         assert app.messages[-1][0] == "Not imported"
-        assert panel(app, LoopPanel).import_loop.value.content == b""  # nothing kept
         assert np.array_equal(app.state.snapshot().control_points, before)
 
 

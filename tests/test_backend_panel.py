@@ -288,7 +288,7 @@ def test_an_upload_over_the_limit_is_refused_before_it_is_read(server, request, 
             page.get_by_role("button", name="Play trajectory (JSON)").click()
         chooser.value.set_files(str(small))
         assert wait_for(lambda: "would send" in panel.report.content, 30.0) is not None
-        assert panel.upload.value.content == b""  # the file is not kept once handled
+        assert panel.upload.handle.value.content == b""  # the file is not kept once handled
         page.close()
     finally:
         panel.close()

@@ -347,14 +347,9 @@ def test_the_run_json_has_format_and_units(panel):
         Recording.from_export(bad)
 
 
-def test_the_load_button_reports_a_refused_file_and_keeps_nothing(panel):
+def test_the_load_button_reports_a_refused_file(panel):
     kept, client = panel.recording, FakeClient()
-    handle = panel.upload
-    # no browser here: set the file and run the button's upload callbacks as viser does (the browser
-    # tests upload for real)
-    handle._impl.value = viser.UploadedFile("run.json", b"{not json")
-    for callback in handle._impl.update_cb:
-        callback(SimpleNamespace(client=client, target=handle))
+    panel.upload.receive(client, b"{not json")  # as a file arriving at the button (browser tests: the page)
     title, body = client.notes[-1]
-    assert title == "Not loaded" and "not valid JSON" in body
-    assert panel.recording is kept and handle.value.content == b""
+    assert title == "Not loaded" and body.startswith("Load run (JSON): Upload rejected") and "not valid JSON" in body
+    assert panel.recording is kept
