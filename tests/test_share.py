@@ -191,7 +191,7 @@ def test_bad_input_is_one_line_and_exit_2(run_file, tmp_path, capsys):
     loop = tmp_path / "loop.json"
     loop.write_text(json.dumps({"format": "knotfield.loop", "control_points": [[0, 0, 0]] * 4}))
     err = one_line_error(["share", str(loop), "--out", str(tmp_path / "b")], capsys)
-    assert "loop.json: not a knotting export" in err and "missing 'knot'" in err
+    assert "loop.json: not a knotting export" in err and "'knotfield.loop' is not 'knotfield.knot'" in err
     assert "no such file" in one_line_error(["share", str(tmp_path / "none.json"), "--out", str(tmp_path / "c")],
                                             capsys)
     blocker = tmp_path / "file"

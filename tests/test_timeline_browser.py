@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -51,7 +52,9 @@ def test_tie_3_1_scrub_to_step_7_and_export(page):
     if autoplay.is_checked():
         autoplay.click()  # scrub a still scene: no playback racing the slider below
     page.get_by_role("button", name="Run", exact=True).click()
-    badge = page.get_by_text("3_1 trefoil: ").first  # "verified" or a clear failure message
+    # the result badge ("VERIFIED · 3_1 trefoil: verified ..." or a clear failure message), not the run status
+    # line, which also names the knot
+    badge = page.get_by_text(re.compile(r"(VERIFIED|NOT TIED) · 3_1 trefoil: ")).first
     badge.wait_for(timeout=180_000)
     outcome = badge.inner_text()
 
