@@ -50,7 +50,8 @@ def _imports(package: str) -> set[str]:
 MODULES_OF = {"pin": {"pinocchio"}, "pin-pink": {"pink"}, "py-trees": {"py_trees"},
               "matplotlib": {"matplotlib", "mpl_toolkits"}}
 # Extra -> where in the tree its modules may be imported (the one command or backend that needs it).
-EXTRA_SCOPES = {"bench": ("app/bench/",), "browser": ("app/screenshot.py", "app/share/video.py"), "nao": ("robots/backends/naoqi.py",)}
+EXTRA_SCOPES = {"bench": ("app/bench/",), "browser": ("app/screenshot.py", "app/share/video.py"),
+                "nao": ("robots/backends/naoqi.py",)}
 OUR_PACKAGES = ("field", "robots", "app")
 
 
