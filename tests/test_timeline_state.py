@@ -353,3 +353,21 @@ def test_the_load_button_reports_a_refused_file(panel):
     title, body = client.notes[-1]
     assert title == "Not loaded" and body.startswith("Load run (JSON): Upload rejected") and "not valid JSON" in body
     assert panel.recording is kept
+
+
+def test_loading_a_run_sets_the_controls_to_that_run(panel):
+    client = FakeClient()
+    data = panel.recording.to_export()
+    data["disturbance"] = "wave-parallel:0.2"
+    try:
+        panel.load_upload(client, json.dumps(data).encode())
+        assert (panel.disturbance.value, panel.amount.value) == ("wave-parallel", pytest.approx(0.2))
+        data["disturbance"] = None
+        panel.load_upload(client, json.dumps(data).encode())
+        assert (panel.disturbance.value, panel.amount.value) == ("none", 0.0)
+        data["disturbance"] = "wave-parallel:7"
+        with pytest.raises(ValueError, match="export.disturbance"):
+            panel.load_upload(client, json.dumps(data).encode())
+        assert panel.disturbance.value == "none"  # a refused file changes nothing
+    finally:
+        panel.load_upload(client, json.dumps(panel.recording.to_export() | {"disturbance": None}).encode())

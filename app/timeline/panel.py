@@ -387,7 +387,11 @@ class TimelinePanel:
             self.load(recording, None)
         except ValueError as error:
             raise ValueError(f"Upload rejected: {error}") from None
+        # the controls show the run that is loaded (a Run with them would tie that run again)
         self._set_quietly(self.knot, knot_label(recording.knot))
+        kind, value = recording.disturbance
+        self._set_quietly(self.disturbance, kind)
+        self._set_quietly(self.amount, value)
         self.run_status.content = f"Replaying an uploaded run of **{knot_label(recording.knot)}**."
         self.notify(client, "Run loaded", f"{knot_label(recording.knot)}: {len(recording)} samples, "
                                           f"{recording.duration:.2f} s")

@@ -206,6 +206,7 @@ class Recording:
         pending: Recipe steps never reached (a run that stopped early).
         control_dt: One control tick [s] (the tick step of the player).
         derived: What was not recorded but derived from the export (empty for panel runs).
+        disturbance: The ring disturbance of the run, ``(kind, value)``; ``("none", 0.0)`` when undisturbed.
         tree: ``(depth, name)`` of every behaviour-tree node, in display order.
     """
 
@@ -235,6 +236,7 @@ class Recording:
         self.physics = data.get("physics") if isinstance(data.get("physics"), dict) else None
         self.alexander = tuple(int(c) for c in _array(data.get("alexander", []), "export.alexander", (None,)))
         self.determinant = data.get("determinant")
+        self.disturbance = self._disturbance(data.get("disturbance"))
         self.sim_time = float(_array(_require(data, "sim_time", "export"), "export.sim_time", ()))
         self.tree_text = data.get("tree", "") if isinstance(data.get("tree", ""), str) else ""
         self.rows = self._rows(_require(data, "steps", "export", list))
@@ -283,6 +285,21 @@ class Recording:
         return cls(data)
 
     # ------------------------------------------------------------ parsing
+    @staticmethod
+    def _disturbance(text) -> tuple[str, float]:
+        """The ring disturbance the run had, ``(kind, value)``: ``("none", 0.0)`` when undisturbed."""
+        if text is None or text == "none":
+            return "none", 0.0
+        from robots.knotting import Disturbance
+
+        if not isinstance(text, str):
+            raise ValueError(f"export.disturbance: expected a text such as 'wave-parallel:0.2', got {text!r}")
+        try:
+            disturbance = Disturbance.parse(text)
+        except ValueError as error:
+            raise ValueError(f"export.disturbance: {error}") from None
+        return disturbance.kind, float(disturbance.value)
+
     def _tree(self, nodes) -> list[tuple[int, str]]:
         """``(depth, name)`` per tree node from the export's ``tree_nodes`` (flat when absent)."""
         if not isinstance(nodes, list):
