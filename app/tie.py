@@ -36,41 +36,15 @@ table and stand), joint, hand and base trajectories and rope states.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 
+from app.options import bounded_float, bounded_int
+
 MAX_TRIALS = 10_000
-
-
-def _trials(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--trials must be a whole number, got {text!r}") from None
-    if not 1 <= value <= MAX_TRIALS:
-        raise argparse.ArgumentTypeError(f"--trials must lie in [1, {MAX_TRIALS}], got {value}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be a whole number, got {text!r}") from None
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"--seed must lie in [0, 2**32), got {value}")
-    return value
-
-
-def _max_time(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--max-time must be a number of seconds, got {text!r}") from None
-    if not (math.isfinite(value) and 0 < value <= 600):
-        raise argparse.ArgumentTypeError(f"--max-time must lie in (0, 600] s, got {text}")
-    return value
+MAX_WORKERS = 256
+MAX_SEED = 2**32 - 1
+MAX_SIM_SECONDS = 600.0  # a run's simulated time limit [s]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -85,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("knot", help="knot to tie: 0_1 (unknot), 3_1, 4_1, 5_2, 7_3 (with --trials: a "
                                      "comma-separated list, or all)")
     parser.add_argument("--export", metavar="FILE", help="write the run as JSON (steps, physics, events, rope)")
-    parser.add_argument("--seed", type=_seed, default=0,
+    parser.add_argument("--seed", type=bounded_int(0, MAX_SEED), default=0,
                         help="seed of the identification's closures (one run) or of the trials' layouts (default 0)")
     parser.add_argument("--disturb", metavar="KIND:VALUE",
                         help="ring disturbance: wave-perpendicular:R, wave-parallel:R (R = amplitude/radius, "
@@ -96,15 +70,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="build the rope loop by turning the base (6.1; the default)")
     step6.add_argument("--twist", dest="turn_base", action="store_false",
                        help="build the rope loop by twisting the rope with the arms (6.2)")
-    parser.add_argument("--max-time", type=_max_time, default=150.0, help="simulated time limit [s] (default 150)")
+    parser.add_argument("--max-time", type=bounded_float(0.0, MAX_SIM_SECONDS), default=150.0,
+                        help=f"simulated time limit [s], in (0, {MAX_SIM_SECONDS:g}] (default 150)")
     parser.add_argument("--tree", action="store_true", help="print the behaviour tree at the end")
-    parser.add_argument("--trials", type=_trials, default=None, metavar="N",
+    parser.add_argument("--trials", type=bounded_int(1, MAX_TRIALS), default=None, metavar="N",
                         help=f"run N randomised trials (1..{MAX_TRIALS}) and write trials.json/csv/md")
     parser.add_argument("--scheduler", default="processes", metavar="WHERE",
                         help="for --trials: 'processes' (default, a local process pool), 'local' (this process) "
                              "or a Dask address tcp://HOST:PORT")
-    parser.add_argument("--workers", type=_trials, default=None, help="processes for --scheduler processes")
-    parser.add_argument("--first-trial", type=_seed, default=0, metavar="K",
+    parser.add_argument("--workers", type=bounded_int(1, MAX_WORKERS), default=None,
+                        help=f"processes for --scheduler processes (1..{MAX_WORKERS})")
+    parser.add_argument("--first-trial", type=bounded_int(0, MAX_SEED), default=0, metavar="K",
                         help="for --trials: index of the first trial (a batch split into chunks: K, K+1, ...)")
     parser.add_argument("--out", default="./trials", metavar="DIR", help="for --trials: output folder (./trials)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -21,21 +21,9 @@ from pathlib import Path
 
 import pytest
 
-from app.cli import main
+from .oneline import one_line_error
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def one_line_error(argv, capsys) -> str:
-    """Run ``knotfield ARGV`` in-process; it must exit 2 with exactly one line on stderr."""
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    err = capsys.readouterr().err.strip()
-    assert code == 2, (code, err)
-    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    return err
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -57,12 +45,13 @@ def test_bad_options(argv, words, capsys):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["tie", "3_1", "--seed", "-5"], "--seed must lie in [0, 2**32), got -5"),
-    (["tie", "3_1", "--max-time", "nan"], "--max-time must lie in (0, 600] s, got nan"),
-    (["tie", "3_1", "--max-time", "0"], "--max-time must lie in (0, 600] s, got 0"),
-    (["tie", "3_1", "--max-time", "soon"], "--max-time must be a number of seconds"),
+    (["tie", "3_1", "--seed", "-5"], "--seed: must be in 0..4294967295, got -5"),
+    (["tie", "3_1", "--max-time", "nan"], "--max-time: must be in (0, 600], got nan"),
+    (["tie", "3_1", "--max-time", "0"], "--max-time: must be in (0, 600], got 0"),
+    (["tie", "3_1", "--max-time", "soon"], "--max-time: not a number: 'soon'"),
+    (["tie", "3_1", "--workers", "100000"], "--workers: must be in 1..256, got 100000"),
     (["tie", "9_9"], "9_9"),
-    (["tie", "3_1", "--trials", "0"], "--trials must lie in [1, 10000], got 0"),
+    (["tie", "3_1", "--trials", "0"], "--trials: must be in 1..10000, got 0"),
     (["tie", "3_1", "--disturb", "wave-parallel:7"], "wave-parallel"),
 ])
 def test_bad_tie_options(argv, words, capsys):

@@ -178,11 +178,11 @@ def test_three_trials_give_the_same_rows_on_the_process_pool_and_in_process(tmp_
 
 
 @pytest.mark.parametrize("args, problem", [
-    (["3_1", "--trials", "0"], "--trials must lie in"),
+    (["3_1", "--trials", "0"], "--trials: must be in 1..10000"),
     (["3_1", "--trials", "2", "--scheduler", "cluster"], "--scheduler must be"),
     (["3_1", "--trials", "2", "--disturb", "wave:9"], "disturbance must be"),
     (["9_9"], "no recipe for knot"),
-    (["3_1", "--seed", "-1"], "--seed must lie in"),
+    (["3_1", "--seed", "-1"], "--seed: must be in 0..4294967295"),
 ])
 def test_bad_options_give_one_line_and_exit_2(args, problem):
     done = _cli(*args, timeout=120)

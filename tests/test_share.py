@@ -26,6 +26,8 @@ from app.screenshot import CHROMIUM
 from app.share.replay import END_HOLD, FPS, frame_times, knot_camera, knot_caption
 from app.timeline.recording import Recording
 
+from .oneline import one_line_error
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -49,17 +51,6 @@ def read_viser(data: bytes) -> dict:
     inner = zstandard.ZstdDecompressor().decompress(data[8:], max_output_size=size)
     length = int.from_bytes(inner[:8], "little")
     return msgspec.msgpack.decode(inner[8:8 + length])
-
-
-def one_line_error(argv, capsys) -> str:
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    err = capsys.readouterr().err.strip()
-    assert code == 2, (code, err)
-    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    return err
 
 
 def free_port() -> int:

@@ -607,6 +607,16 @@ class PassPlan:
     knot: str
 
 
+def _current_rope_loop(scene: KnotScene):
+    """``(rope vertices, the rope's own loop as a Loop)`` now, or None while there is no loop to pass through."""
+    pair = scene.loop_pair
+    if pair is None:
+        return None
+    rope = scene.world.rope()
+    loop = rope_loop(rope, pair=pair)
+    return None if loop is None else (rope, loop)
+
+
 def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]], descend: float = 0.0,
               approach: float = 0.035, closures: int = 60) -> PassPlan | None:
     """Which way down and which side R0 must take through the rope's own loop to make ``knot``, or None.
@@ -622,13 +632,10 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
     """
     from .identify import identify_open
 
-    pair = scene.loop_pair
-    if pair is None:
+    current = _current_rope_loop(scene)
+    if current is None:
         return None
-    rope = scene.world.rope()
-    loop = rope_loop(rope, pair=pair)
-    if loop is None:
-        return None
+    rope, loop = current
     plane = loop.plane()
     c, n = plane.centroid, plane.normal
     up = np.array([0.0, 0.0, 1.0])
@@ -639,14 +646,9 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
             way = [c - 0.6 * d, c - approach * d, start, start + descend * up, *reversed(list(route))]
             curve = np.vstack([np.array(way), rope, rope[-1] + 0.6 * up])
             found = identify_open(curve, tries=closures, seed=1)
-            if _DEBUG_PLAN:
-                print("plan", knot, len(route), sign, found.name, round(found.certainty, 2))
             if found.name == knot:
                 return PassPlan(tuple(np.asarray(p, float) for p in route), d, knot)
     return None
-
-
-_DEBUG_PLAN = bool(__import__("os").environ.get("DBG_PLAN"))
 
 
 @dataclass(frozen=True)
@@ -677,13 +679,10 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     """
     from .identify import identify_open
 
-    pair = scene.loop_pair
-    if pair is None:
+    current = _current_rope_loop(scene)
+    if current is None:
         return None
-    rope = scene.world.rope()
-    loop = rope_loop(rope, pair=pair)
-    if loop is None:
-        return None
+    rope, loop = current
     plane = loop.plane()
     c, n = plane.centroid, plane.normal
     radius = float(np.max(np.linalg.norm(loop.vertices - c, axis=1))) + rim
@@ -700,8 +699,6 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
             way = [c - 0.6 * d, c - approach * d, c + approach * d, *route]
             curve = np.vstack([np.array(way), body, other_end + 0.6 * up])
             found = identify_open(curve, tries=closures, seed=1)
-            if _DEBUG_PLAN:
-                print("around", knot, sign, np.round(u, 2), found.name, round(found.certainty, 2), "h", round(h, 3))
             if found.name == knot:
                 return AroundPlan(d, np.asarray(u, float), knot)
     return None
