@@ -153,11 +153,14 @@ def client_latencies(port: int, count: int, trials: int) -> dict[str, np.ndarray
     try:
         time.sleep(1.0)
         readout = clients[0].markdown_uuid(READOUT)
-        for trial in range(trials):
-            for name, control, value in (("dropdown (Current)", "Current (side)", ("reversed", "forward")[trial % 2]),
-                                         ("typed number (α)", "α (in-plane)", ("1.3", "1.0")[trial % 2])):
+        for _ in range(trials):
+            for name, control, values in (("dropdown (Current)", "Current (side)", ("reversed", "forward")),
+                                          ("typed number (α)", "α (in-plane)", ("1.3", "1.0"))):
+                uuid = clients[0].uuid(control)
+                # the value the server does not hold now (the previous N's run may have ended on either)
+                value = values[1] if clients[0].values[uuid] == values[0] else values[0]
                 before = clients[0].markdown[readout]
-                began = clients[0].edit(clients[0].uuid(control), value)
+                began = clients[0].edit(uuid, value)
                 out[name].append(everyone_updated(clients, control, value, began, before))
     finally:
         for client in clients:

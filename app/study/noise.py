@@ -153,11 +153,10 @@ def run_study(config: NoiseConfig, scheduler: str = "local", workers: int | None
               progress: bool = True) -> NoiseStudy:
     t0 = time.perf_counter()
     chunks = config.chunks()
-    if scheduler == "processes":
-        # Compile the kernel once here, into numba's on-disk cache, so that the workers load it
-        # instead of each compiling it (a fresh install would otherwise wait for every worker).
-        run_chunk(dataclasses.replace(chunks[0], count=1))
-    results = execute(run_chunk, chunks, scheduler, workers, progress, desc="noise study")
+    # On the pool: compile the kernel once here, into numba's on-disk cache, so that the workers load it
+    # instead of each compiling it (a fresh install would otherwise wait for every worker).
+    warm_up = (lambda: run_chunk(dataclasses.replace(chunks[0], count=1))) if scheduler == "processes" else None
+    results = execute(run_chunk, chunks, scheduler, workers, progress, desc="noise study", warm_up=warm_up)
     rows, outcomes = aggregate(config, results)
     return NoiseStudy(config, rows, outcomes, time.perf_counter() - t0, scheduler)
 

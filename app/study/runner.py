@@ -16,6 +16,7 @@ computed (the noise is counter-based, see :mod:`field.noise`).
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -46,27 +47,36 @@ def execute(
     workers: int | None = None,
     progress: bool = True,
     desc: str = "chunks",
+    warm_up: Callable[[], Any] | None = None,
 ) -> list[Any]:
-    """``[func(item) for item in items]`` on the chosen scheduler, in item order."""
+    """``[func(item) for item in items]`` on the chosen scheduler, in item order.
+
+    ``warm_up()`` runs in this process before the first item is handed out (a
+    study compiles its kernels into numba's cache there, so that the workers
+    load them instead of each compiling them); on the process pool the workers
+    start and import ``func``'s module meanwhile.
+    """
     from tqdm import tqdm
 
     check_scheduler(scheduler)
     bar = tqdm(total=len(items), desc=desc, unit="chunk", disable=not progress, leave=False)
     try:
+        if scheduler == "processes":
+            return _run_pool(func, items, workers, bar, warm_up)
+        if warm_up is not None:
+            warm_up()
         if scheduler == "local":
             results = []
             for item in items:
                 results.append(func(item))
                 bar.update()
             return results
-        if scheduler == "processes":
-            return _run_pool(func, items, workers, bar)
         return _run_dask(func, items, scheduler, bar)
     finally:
         bar.close()
 
 
-def _run_pool(func, items, workers, bar) -> list[Any]:
+def _run_pool(func, items, workers, bar, warm_up) -> list[Any]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -77,6 +87,12 @@ def _run_pool(func, items, workers, bar) -> list[Any]:
     results: list[Any] = [None] * len(items)
     with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
                              initargs=(threads,)) as pool:
+        if warm_up is not None:
+            # start every worker and import func's module there while warm_up runs here
+            starting = [pool.submit(importlib.import_module, func.__module__) for _ in range(workers)]
+            warm_up()
+            for future in starting:
+                future.result()
         futures = {pool.submit(func, item): i for i, item in enumerate(items)}
         for future in as_completed(futures):
             results[futures[future]] = future.result()
