@@ -40,6 +40,10 @@ def _init_worker(threads: int) -> None:
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
+def _import(module: str) -> None:
+    importlib.import_module(module)
+
+
 def execute(
     func: Callable[[Any], Any],
     items: Sequence[Any],
@@ -89,7 +93,7 @@ def _run_pool(func, items, workers, bar, warm_up) -> list[Any]:
                              initargs=(threads,)) as pool:
         if warm_up is not None:
             # start every worker and import func's module there while warm_up runs here
-            starting = [pool.submit(importlib.import_module, func.__module__) for _ in range(workers)]
+            starting = [pool.submit(_import, func.__module__) for _ in range(workers)]
             warm_up()
             for future in starting:
                 future.result()
