@@ -304,7 +304,9 @@ class Motion:
             if not np.allclose(result.q, q):  # not there yet (velocity limit): keep chasing next tick
                 self.set_target(side, target, replace=False)
                 chasing = True
-        self.state.set_q(q)
+        # only the arms moved here: a hand opened or closed meanwhile keeps its new value
+        moved = [self.robot.joint_names.index(name) for side in targets for name in self.robot.arm_joint_names(side)]
+        q = self.state.set_joints(moved, q[moved])
         self.scene.set_robot(q)
         report = "; ".join(misses) or ("moving to the target" if chasing else "targets reached")
         with self._lock:

@@ -471,6 +471,18 @@ class AppState:
         with self.lock:
             self.q = np.array(q, dtype=np.float64)
 
+    def set_joints(self, indices, values) -> np.ndarray:
+        """Set only the joints at ``indices`` to ``values`` [rad] (others keep what they are now); the new q.
+
+        For a writer that moved some joints while another changed others (an arm tracking a target while a
+        hand closes): neither change is lost.
+        """
+        with self.lock:
+            q = self.q.copy()
+            q[np.asarray(indices, dtype=np.int64)] = values
+            self.q = q
+            return q.copy()
+
     def set_live_loop(self, loop: Loop | None) -> None:
         with self.lock:
             self.live_loop = loop

@@ -194,9 +194,8 @@ class App:
         self.scene.show_targets(None)
 
     def set_hand(self, side: str, open_: bool) -> None:
-        q = self.state.snapshot().q
-        q[self.robot.joint_names.index("LHand" if side == "left" else "RHand")] = 1.0 if open_ else 0.0
-        self.state.set_q(q)
+        q = self.state.set_joints([self.robot.joint_names.index("LHand" if side == "left" else "RHand")],
+                                  [1.0 if open_ else 0.0])
         self.scene.set_robot(q)
         self.changed()
 

@@ -77,6 +77,16 @@ def readout(app) -> str:
 
 
 # ------------------------------------------------------------------ pure state
+def test_set_joints_changes_only_those_joints():
+    state = AppState.for_robot(robots.load_nao())
+    before = state.snapshot().q
+    after = state.set_joints([0, 3], [0.1, -0.2])
+    assert after[0] == 0.1 and after[3] == -0.2
+    others = np.ones(len(before), bool)
+    others[[0, 3]] = False
+    assert np.array_equal(after[others], before[others]) and np.array_equal(state.snapshot().q, after)
+
+
 def test_presets_are_frontal_loops_in_front_of_the_chest():
     centre = np.array([0.14, 0.0, 0.43])
     for name in PRESETS:
@@ -536,8 +546,9 @@ def test_teleoperation_moves_the_hand_and_reports_in_its_own_panel(app):
     app.on_target_moved("left", app.robot.to_world(np.array([0.6, 0.3, 0.0])))  # far out of reach
     assert wait_for(lambda: "left target out of reach" in teleop.report.content, 30) is not None
     assert "out of reach" not in panel(app, LivePanel).report.content
-    teleop.hands["right"].value = "Close"
-    assert app.state.snapshot().q[app.robot.joint_names.index("RHand")] == 0.0
+    teleop.hands["right"].value = "Close"  # its callback runs on viser's thread pool
+    hand = app.robot.joint_names.index("RHand")
+    assert wait_for(lambda: app.state.snapshot().q[hand] == 0.0, 30) is not None
     teleop.follow.value = True
     app.latest()
     assert app.motion.mode == "live" and teleop.teleop.handle.value is False

@@ -319,7 +319,7 @@ def test_share_renders_an_h264_mp4_and_a_gif(run_file, recording, tmp_path):
     import imageio.v3 as iio
 
     mp4, gif = tmp_path / "unknot.mp4", tmp_path / "unknot.gif"
-    fps = 4.0  # few frames: each takes about 0.8 s to render in software WebGL
+    fps = 2.0  # few frames: each takes about 0.8 s to render in software WebGL
     done = knotfield("share", str(run_file), "--video", str(mp4), "--gif", str(gif), "--size", "320x240",
                      "--fps", f"{fps:g}")
     assert done.returncode == 0, done.stderr
@@ -329,12 +329,12 @@ def test_share_renders_an_h264_mp4_and_a_gif(run_file, recording, tmp_path):
     assert meta["codec"] == "h264" and meta["fps"] == pytest.approx(fps)
     assert frames.shape == (expected, 240, 320, 3)
     held = int(END_HOLD * fps)  # the still frames at the end
-    changes = [np.abs(frames[i].astype(int) - frames[i + 2]).mean() for i in range(0, expected - 2 - held, 2)]
+    changes = [np.abs(frames[i].astype(int) - frames[i + 1]).mean() for i in range(0, expected - 1 - held)]
     assert min(changes) > 0.05 and max(changes) > 0.5, changes  # the run moves from frame to frame
     top = frames[:, : 240 // 6].mean(axis=3)  # the caption's band: dark text, where the floor is light grey
     assert ((top < 110).mean(axis=(1, 2)) > 0.001).all()  # the caption is in every frame
     gif_frames = decode(gif)
-    assert gif_frames.shape == (expected, 240, 320, 3)  # 4 fps <= the GIF's 15
+    assert gif_frames.shape == (expected, 240, 320, 3)  # 2 fps <= the GIF's 15
     assert f"{expected} frames of 320x240 at {fps:g} fps" in done.stdout
 
 
@@ -367,11 +367,11 @@ def test_export_video_is_rendered_by_the_users_browser(browser, recording, robot
                 time.sleep(0.2)
         time.sleep(3.0)  # the robot's meshes load, the panel docks
         size = fit_size(client.camera.image_width, client.camera.image_height)
-        mp4 = panel.share.video(client, fps=2.5)  # few frames: rendering in software WebGL is slow
+        mp4 = panel.share.video(client, fps=1.0)  # few frames: rendering in software WebGL is slow
         import imageio.v3 as iio
 
         frames = np.stack(list(iio.imiter(mp4, extension=".mp4")))
-        assert frames.shape == (len(frame_times(recording.duration + END_HOLD, 2.5)), size[1], size[0], 3)
+        assert frames.shape == (len(frame_times(recording.duration + END_HOLD, 1.0)), size[1], size[0], 3)
         assert np.abs(frames[0].astype(int) - frames[len(frames) // 2]).mean() > 0.3
         assert rope_colored(frames[len(frames) // 3]).sum() > 50  # the knot scene is in the frame
         assert panel.messages[-1][0] == "Video exported"
