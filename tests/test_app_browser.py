@@ -155,10 +155,18 @@ def test_pages_editing_at_once_all_converge_to_the_server_state(browser, url):
         def values(label):
             return [number_box(p, label).input_value() for p in pages]
 
+        def number(text: str) -> float | None:
+            # Two pages typing at once can merge texts in a box ("3.54.5": another page's value arrived
+            # between fill's select-all and its insert); the server refuses that and puts the value back.
+            try:
+                return float(text)
+            except ValueError:
+                return None
+
         def converged():  # every page shows the server's values (the export reads the server's state)
             truth = export_json(pages[0])["parameters"]
-            return (all(float(v) == truth["alpha"] for v in values("α (in-plane)"))
-                    and all(float(v) == truth["gamma"] for v in values("γ step [m]")))
+            return (all(number(v) == truth["alpha"] for v in values("α (in-plane)"))
+                    and all(number(v) == truth["gamma"] for v in values("γ step [m]")))
 
         assert eventually(converged), (values("α (in-plane)"), values("γ step [m]"))
         took = time.monotonic() - last_edit
