@@ -261,7 +261,6 @@ class Motion:
         data["steps"] += 1
         q = snapshot.q
         robot = self.robot
-        step_limit = robot.velocity_limits * dt
         for side in snapshot.sides():
             if side in data["done"]:
                 continue
@@ -274,8 +273,7 @@ class Motion:
             if reference is None:
                 data["done"].add(side)
                 continue
-            solution = robot.solve_ik(side, reference, q0=q).q
-            q = q + np.clip(solution - q, -step_limit, step_limit)
+            q = robot.follow_ik(side, reference, q, dt).q  # one velocity-limited descent: the arm never jumps
             data["trail"].setdefault(side, [x]).append(robot.hand_position(side, q))
         self.state.set_q(q)
         self.state.set_live_loop(loop)

@@ -12,6 +12,7 @@ from robots.base import BasePose
 from robots.description import Description
 from robots.exceptions import RobotModelError
 from robots.ik import POSITION_TOLERANCE, ArmModel, ArmModelError, ArmSolver, IKResult
+from robots.ik.checks import finite_vector, unit_direction
 from robots.nao import NAO_URDF
 from robots.trajectory import JointTrajectory, velocity_limited_times
 
@@ -25,15 +26,6 @@ NEUTRAL_POSE: dict[str, float] = {
     "RShoulderPitch": 1.4, "RShoulderRoll": -0.25, "RElbowYaw": 1.2, "RElbowRoll": 0.8, "RWristYaw": 0.0,
     "LHand": 0.3, "RHand": 0.3,
 }
-
-
-def _finite_vector(value, name: str, size: int) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
-    if not math.isfinite(array.sum()):  # NaN and inf propagate through the sum (a cheap check)
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array
 
 
 class Robot:
@@ -79,8 +71,8 @@ class Robot:
                                       f"for the {side} arm")
             self._arms[side] = (index, ArmSolver(arm, self._neutral[index]))
         root_from_torso, *soles = description.frame_placements(self._neutral, ["torso", "l_sole", "r_sole"])
-        self._root_from_torso = root_from_torso
         torso_from_root = np.linalg.inv(root_from_torso)
+        self._torso_from_root = torso_from_root
         sole_heights = [(torso_from_root @ sole)[2, 3] for sole in soles]
         self.standing_height: float = -float(np.mean(sole_heights))
         """Height of the torso above the ground in the neutral pose [m]."""
@@ -130,7 +122,7 @@ class Robot:
         return bool(np.all(q >= self.limits[:, 0]) and np.all(q <= self.limits[:, 1]))
 
     def _configuration(self, q, name: str) -> np.ndarray:
-        return _finite_vector(q, name, len(self.joint_names))
+        return finite_vector(q, name, len(self.joint_names))
 
     @staticmethod
     def _side(side: str) -> str:
@@ -158,7 +150,7 @@ class Robot:
         self._torso_rotation = torso[:3, :3].copy()
         self._torso_position = torso[:3, 3].copy()
         # The arms' Pinocchio models work in the URDF root frame.
-        root = torso @ np.linalg.inv(self._root_from_torso)
+        root = torso @ self._torso_from_root
         self._root_rotation = root[:3, :3].copy()
         self._root_position = root[:3, 3].copy()
 
@@ -221,12 +213,30 @@ class Robot:
             ValueError: A target, start or direction that is not finite, or a zero direction.
         """
         index, solver = self._arms[self._side(side)]
-        target_root = self.to_root(_finite_vector(target, "target", 3))
+        target_root = self.to_root(finite_vector(target, "target", 3))
         direction = None if pointing is None else self._root_direction(pointing)
         q = self._start(q0)
         result = solver.solve(target_root, q[index], direction)
         q[index] = result.q
         return IKResult(q, result.reached, result.error, result.iterations, result.pointing_error)
+
+    def follow_ik(self, side: str, target, q: np.ndarray, dt: float) -> IKResult:
+        """One control tick of ``dt`` [s]: the ``side`` arm moves from ``q`` towards ``target`` (world [m]).
+
+        Unlike :meth:`solve_ik`: a short descent, no joint faster than its
+        velocity limit, no restarts (which could jump to another branch), so
+        consecutive ticks give a trajectory a real arm can follow. A target
+        too far or out of reach leaves the hand as close as that gets
+        (``reached`` False). The other joints keep their values from ``q``.
+
+        Raises:
+            ValueError: A target or configuration that is not finite or of the wrong shape; ``dt`` not positive.
+        """
+        index, solver = self._arms[self._side(side)]
+        q = self._start(q)
+        result = solver.follow(self.to_root(finite_vector(target, "target", 3)), q[index], dt)
+        q[index] = result.q
+        return IKResult(q, result.reached, result.error, result.iterations, None)
 
     def track(self, side: str, path, q0: np.ndarray | None = None, pointing=None,
               speed_fraction: float = 1.0) -> JointTrajectory:
@@ -262,11 +272,7 @@ class Robot:
         return np.minimum(np.maximum(self._configuration(q0, "q0"), self._lower), self._upper)
 
     def _root_direction(self, direction) -> np.ndarray:
-        direction = _finite_vector(direction, "pointing", 3)
-        norm = np.linalg.norm(direction)
-        if norm == 0.0:
-            raise ValueError("pointing must be a non-zero direction")
-        return (direction / norm) @ self._root_rotation
+        return unit_direction(direction) @ self._root_rotation
 
 
 def load_nao(urdf: str | Path | None = None, package_dirs: Sequence[str | Path] = ()) -> Robot:

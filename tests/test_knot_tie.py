@@ -99,7 +99,13 @@ def test_the_knot_ties_tight_and_certain(robot, knot):
     assert fixture[-1].vertices == () and fixture[-1].reason == "released for tightening"
     steps = [s.step for s in result.steps]
     assert steps.count("6.1") == RECIPES[knot].twists
-    assert result.max_ik_error < 0.005
+    # The arms move as NAO's can: no joint faster than its URDF velocity limit anywhere in the recorded run ...
+    angles, times = np.array(result.scene.joints), np.array(result.scene.times)
+    speeds = np.abs(np.diff(angles, axis=0)) / np.diff(times)[:, None]
+    assert np.all(speeds <= robot.velocity_limits * (1 + 1e-9)), np.unravel_index(np.argmax(speeds), speeds.shape)
+    # ... so where a reference runs along the edge of the reach (steps 7-9) the hand lags it for a while:
+    # measured 14.6 mm at most on the trefoil (it was under 5 mm when the IK could jump branches between ticks).
+    assert result.max_ik_error < 0.02
 
 
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie yet: its second pass round the rope loop's rim does not "

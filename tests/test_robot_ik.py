@@ -135,6 +135,46 @@ def test_unreachable_target_returns_the_closest_configuration(nao):
         assert_within_limits(nao, result.q)
 
 
+def test_follow_moves_the_arm_continuously_into_and_past_the_edge_of_its_reach(nao):
+    # The knotting control tick: the hand reference moves 1.6 mm per tick (0.08 m/s at 50 Hz) along a line
+    # from a reachable point to 0.3 m beyond the arm's reach; each tick is one descent from the last q.
+    q = nao.neutral()
+    q[nao.joint_names.index("HeadYaw")] = 0.3
+    start = nao.hand_position("left", q)
+    direction = np.array([1.0, 0.6, 0.1]) / np.linalg.norm([1.0, 0.6, 0.1])
+    index = arm_index(nao, "left")
+    errors, reached = [], []
+    for k in range(1, 300):
+        target = start + 0.0016 * k * direction
+        result = nao.follow_ik("left", target, q, 0.02)
+        assert_within_limits(nao, result.q)
+        others = np.setdiff1d(np.arange(len(q)), index)
+        assert np.all(result.q[others] == q[others])
+        # no joint faster than its velocity limit (NAO's URDF: 7.2-24.6 rad/s for the arm)
+        assert np.all(np.abs(result.q - q) <= nao.velocity_limits * 0.02 + 1e-12)
+        assert result.error == pytest.approx(np.linalg.norm(nao.hand_position("left", result.q) - target), abs=1e-12)
+        errors.append(result.error)
+        reached.append(result.reached)
+        q = result.q
+    assert all(reached[:20])  # the first 3 cm are within reach
+    assert not reached[-1] and errors[-1] > 0.1  # the last point is far outside it
+    assert np.all(np.isfinite(errors))
+
+
+def test_follow_at_the_solution_needs_no_iteration_and_checks_its_input(nao):
+    q_true = random_arm_configurations(nao, "right", 1, 13)[0]
+    result = nao.follow_ik("right", nao.hand_position("right", q_true), q_true, 0.02)
+    assert result.reached and result.iterations == 0
+    np.testing.assert_array_equal(result.q, q_true)
+    with pytest.raises(ValueError, match="target must be finite"):
+        nao.follow_ik("right", [np.nan, 0.0, 0.3], q_true, 0.02)
+    with pytest.raises(ValueError, match="q0 must be finite"):
+        nao.follow_ik("right", [0.1, 0.0, 0.3], np.full(len(q_true), np.inf), 0.02)
+    for dt in (0.0, -0.02, np.nan):
+        with pytest.raises(ValueError, match="dt must be a positive number of seconds"):
+            nao.follow_ik("right", [0.1, 0.0, 0.3], q_true, dt)
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [

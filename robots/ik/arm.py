@@ -70,6 +70,9 @@ class ArmModel:
         self.upper: np.ndarray = self.model.upperPositionLimit.copy()
         if not (np.all(np.isfinite(self.lower) & np.isfinite(self.upper)) and np.all(self.lower < self.upper)):
             raise ArmModelError(f"arm joints {self.joint_names} need finite position limits, lower < upper")
+        self.velocity: np.ndarray = self.model.velocityLimit.copy()  # [rad/s]
+        if not (np.all(np.isfinite(self.velocity)) and np.all(self.velocity > 0.0)):
+            raise ArmModelError(f"arm joints {self.joint_names} need positive velocity limits")
         self.hand_frame = hand_frame
         self._frame_id = self.model.getFrameId(hand_frame)
 

@@ -27,6 +27,7 @@ import threading
 import numpy as np
 
 from robots.ik.arm import ArmModel, HandState
+from robots.ik.checks import finite_vector, unit_direction
 from robots.ik.exceptions import InvalidTarget
 from robots.ik.limits import JointLimits
 from robots.ik.result import POSITION_TOLERANCE, IKResult
@@ -35,6 +36,9 @@ from robots.ik.tasks.position_task import distance
 
 MAX_ITERATIONS = 40
 """Iterations per start."""
+TICK_ITERATIONS = 8
+"""Iterations per control tick of :meth:`ArmSolver.follow`: a target the arm cannot quite reach would take
+all :data:`MAX_ITERATIONS` creeping closer by microns; the next tick goes on from where this one stopped."""
 SEED_COUNT = 12
 """Restarts after the first start fails."""
 
@@ -99,12 +103,38 @@ class ArmSolver:
         Raises:
             InvalidTarget: A target, start or direction of the wrong shape or not finite.
         """
-        position = PositionTask(_vector(target, "target", 3))
-        task = None if pointing is None else PointingTask(_direction(pointing))
+        position = PositionTask(finite_vector(target, "target", 3))
+        task = None if pointing is None else PointingTask(unit_direction(pointing))
         data = self._data()
-        q, error, iterations = self._solve(position, task, _vector(q0, "q0", len(self.seeds[0])), False, data)
+        q, error, iterations = self._solve(position, task, self._start(q0), False, data)
         pointing_error = None if task is None else task.angle(self.arm.hand_state(q, data))
         return IKResult(q, error <= POSITION_TOLERANCE, error, iterations, pointing_error)
+
+    def follow(self, target, q, dt: float) -> IKResult:
+        """One control tick of ``dt`` [s]: a short descent from ``q`` (n,) [rad] towards ``target`` (3,) [m].
+
+        No joint moves further than its velocity limit allows in ``dt`` (the
+        limits bound every iterate, as position limits do), and there are no
+        restarts, which could land on another branch: consecutive ticks give a
+        motion a real arm can make. At most :data:`TICK_ITERATIONS` iterations;
+        a target too far or out of reach leaves the hand as close as that
+        gets, and the next tick goes on from there.
+
+        Raises:
+            InvalidTarget: A target or configuration of the wrong shape or not finite, or ``dt`` not positive.
+        """
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise InvalidTarget(f"dt must be a positive number of seconds, got {dt!r}")
+        position = PositionTask(finite_vector(target, "target", 3))
+        q = self.limits.clamp(self._start(q))
+        limits = self.limits.around(q, self.arm.velocity * dt)
+        # Within the tolerance is enough for a tick: the next one starts from there.
+        q, error, iterations = self._descend(position, None, q, self._data(), limits, TICK_ITERATIONS,
+                                             POSITION_TOLERANCE)
+        return IKResult(q, error <= POSITION_TOLERANCE, error, iterations, None)
+
+    def _start(self, q0) -> np.ndarray:
+        return finite_vector(q0, "q0", len(self.seeds[0]))
 
     def track(self, targets, q0, pointing=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Warm-started solves along ``targets`` (T, 3) [m], each from the previous solution.
@@ -116,8 +146,8 @@ class ArmSolver:
         targets = np.asarray(targets, dtype=float)
         if targets.ndim != 2 or targets.shape[1] != 3 or not np.all(np.isfinite(targets)):
             raise InvalidTarget(f"targets must be finite with shape (T, 3), got shape {targets.shape}")
-        directions = [None] * len(targets) if pointing is None else [_direction(d) for d in pointing]
-        q = _vector(q0, "q0", len(self.seeds[0]))
+        directions = [None] * len(targets) if pointing is None else [unit_direction(d) for d in pointing]
+        q = self._start(q0)
         data = self._data()
         angles = np.empty((len(targets), len(q)))
         errors = np.empty(len(targets))
@@ -158,12 +188,17 @@ class ArmSolver:
         return closest, closest_error, iterations
 
     def _descend(self, position: PositionTask, pointing: PointingTask | None, q: np.ndarray,
-                 data) -> tuple[np.ndarray, float, int]:
-        """Iterate from ``q``: the final (or, with pointing, the last reaching) configuration, its error, iterations."""
-        stop = _STOP_FRACTION * POSITION_TOLERANCE
+                 data, limits: JointLimits | None = None, max_iterations: int = MAX_ITERATIONS,
+                 stop: float = _STOP_FRACTION * POSITION_TOLERANCE) -> tuple[np.ndarray, float, int]:
+        """Iterate from ``q``: the final (or, with pointing, the last reaching) configuration, its error, iterations.
+
+        ``limits``: the box every iterate stays in (default: the joints' position limits).
+        ``max_iterations``: the budget; ``stop``: the error [m] that ends it.
+        """
+        limits = self.limits if limits is None else limits
         reached: tuple[np.ndarray, float] | None = None
         previous, stalled, iterations = np.inf, 0, 0
-        for iteration in range(MAX_ITERATIONS + 1):
+        for iteration in range(max_iterations + 1):
             hand = self.arm.hand_state(q, data)
             error = position.error(hand)
             error_norm = distance(error)
@@ -173,27 +208,27 @@ class ArmSolver:
                     return q, error_norm, iterations
             stalled = stalled + 1 if error_norm > previous - _STALL_IMPROVEMENT else 0
             previous = error_norm
-            if iteration == MAX_ITERATIONS or (reached is None and stalled >= _STALL_LIMIT):
+            if iteration == max_iterations or (reached is None and stalled >= _STALL_LIMIT):
                 break
             iterations += 1
-            step = self._step(hand, q, position, error, error_norm, pointing)
+            step = self._step(hand, q, position, error, error_norm, pointing, limits)
             largest = max(map(abs, step.tolist()))
             if reached is not None and largest < _POINTING_SETTLED:
                 break
             if largest > _MAX_STEP:
                 step *= _MAX_STEP / largest
-            q = self.limits.clamp(q + step)
+            q = limits.clamp(q + step)
         if reached is not None and error_norm > stop:
             # The pointing task drifted the hand off the target: keep the last reaching iterate.
             return reached[0], reached[1], iterations
         return q, error_norm, iterations
 
     def _step(self, hand: HandState, q: np.ndarray, position: PositionTask, error: np.ndarray, error_norm: float,
-              pointing: PointingTask | None) -> np.ndarray:
+              pointing: PointingTask | None, limits: JointLimits) -> np.ndarray:
         """One joint step [rad]: position first, the secondary task in its null space, joints at a limit locked."""
         error, damping = position.steering(error, error_norm)
         jacobian = position.jacobian(hand)
-        at_limits = self.limits.at_limits(q)
+        at_limits = limits.at_limits(q)
         free = None  # None: every joint free
         while True:
             masked = jacobian if free is None else jacobian * free
@@ -203,7 +238,7 @@ class ArmSolver:
                 step = _with_pointing(masked, error, damping, hand, pointing, free)
             if at_limits is None:
                 return step
-            blocked = self.limits.blocking(at_limits, step)
+            blocked = limits.blocking(at_limits, step)
             if free is not None:
                 blocked &= free
             if not np.count_nonzero(blocked):
@@ -250,20 +285,3 @@ def _solve_gram(jacobian: np.ndarray, damping: float, rhs: np.ndarray) -> np.nda
         return np.array([(c00 * x + c01 * y + c02 * z) * scale, (c01 * x + c11 * y + c12 * z) * scale,
                          (c02 * x + c12 * y + c22 * z) * scale])
     return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) @ rhs * scale
-
-
-def _vector(value, name: str, size: int) -> np.ndarray:
-    array = np.array(value, dtype=float)
-    if array.shape != (size,):
-        raise InvalidTarget(f"{name} must have shape ({size},), got {array.shape}")
-    if not math.isfinite(array.sum()):  # NaN and inf propagate through the sum (a cheap check)
-        raise InvalidTarget(f"{name} must be finite, got {array.tolist()}")
-    return array
-
-
-def _direction(value) -> np.ndarray:
-    direction = _vector(value, "pointing", 3)
-    norm = float(np.linalg.norm(direction))
-    if norm == 0.0:
-        raise InvalidTarget("pointing must be a non-zero direction")
-    return direction / norm

@@ -38,6 +38,7 @@ Physics (every number is a field of :class:`RopeSpec` or :class:`WorldSpec`, wit
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -374,7 +375,8 @@ class RopeWorld:
     def edge_stretch(self) -> float:
         """Largest edge length over its rest length [-] (1 = unstretched)."""
         p = self.data.flexvert_xpos
-        return float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)) / self.spacing)
+        edges = p[1:] - p[:-1]
+        return math.sqrt(float(np.max(np.einsum("ij,ij->i", edges, edges)))) / self.spacing
 
     def hand(self, side: str) -> np.ndarray:
         """Hand (grip point) position [m]."""
@@ -382,11 +384,13 @@ class RopeWorld:
 
     def hand_spheres(self) -> np.ndarray:
         """Centres of the two hands' collision spheres [m], shape (2, 3) (left, right)."""
-        out = np.empty((2, 3))
-        for k, side in enumerate(HANDS):
-            body = int(np.flatnonzero(self.model.body_mocapid == self.hand_mocap[side])[0])
-            out[k] = self.data.geom_xpos[self.model.body_geomadr[body]]
-        return out
+        return self.data.geom_xpos[self._hand_geoms]
+
+    @functools.cached_property
+    def _hand_geoms(self) -> np.ndarray:
+        """The hands' sphere geoms (left, right): the first geom of each hand's mocap body."""
+        bodies = [int(np.flatnonzero(self.model.body_mocapid == self.hand_mocap[side])[0]) for side in HANDS]
+        return self.model.body_geomadr[bodies].copy()
 
     def grip_force(self, side: str) -> float:
         """Magnitude of the force the cord exerts on the hand through its grasp in the last physics step [N]
@@ -411,10 +415,10 @@ class RopeWorld:
         if not held:
             return
         d = self.data
-        equality = np.flatnonzero(d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        ids = d.efc_id[equality]
+        # MuJoCo puts the equality constraints' rows first (mjData.ne of them), before friction, limits, contacts.
+        ids = d.efc_id[:d.ne]
         for eq, side in held.items():
-            rows = equality[ids == eq]
+            rows = np.flatnonzero(ids == eq)
             if len(rows) == 3:
                 self._forces[side] = d.efc_force[rows].copy()
 

@@ -10,9 +10,11 @@ Every control tick (``control_dt`` [s]) the actions write hand references
    keeps the grip point above the table top and, when the cord pulls on the
    hand harder than ``grip_limit`` [N], gives way along the pull (a
    force-limited grip; hands following the field keep to their path),
-3. solves the arm's IK (warm-started) and places the hand's mocap body at the
-   arm's forward kinematics (so an unreachable reference leaves the hand where
-   the arm can get, never where it was asked to be),
+3. moves each arm by one IK descent from where it is, no joint faster than its
+   velocity limit and no restarts (so the arm never jumps to another branch
+   between ticks), and places the hand's mocap body at the arm's forward
+   kinematics (so an unreachable reference leaves the hand where the arm can
+   get, never where it was asked to be),
 4. places the anchoring ring as the disturbance provider says,
 5. steps the physics ``control_dt / timestep`` times, then measures what a
    reviewer checks (rope self-distance, rope to ring, hands and table) and
@@ -222,6 +224,8 @@ class KnotScene:
     rope_every: int = 12
     hooks: list[Callable[[KnotScene], None]] = field(default_factory=list)
     physics_seconds: float = 0.0  # wall time spent in MuJoCo's steps [s] (the bench's profile of the tick)
+    # per hand, the (target, hand) of a tick whose IK reached it: the same target with the base still needs no IK
+    _holding: dict = field(default_factory=dict)
 
     @classmethod
     def create(cls, spec: SceneSpec | None = None, rope: RopeSpec | None = None, world: WorldSpec | None = None,
@@ -355,7 +359,9 @@ class KnotScene:
         self.yaw_rate_max = max(self.yaw_rate_max, abs(float(delta[2])) / dt)
         new = cur + delta
         new[:2] = self._keep_off_table(new[:2])
-        self.robot.base_pose = BasePose(float(new[0]), float(new[1]), float(new[2]))
+        base_moved = bool(np.any(new != cur))
+        if base_moved:  # the base stands still most of the time: keep its transforms
+            self.robot.base_pose = BasePose(float(new[0]), float(new[1]), float(new[2]))
         before = {side: self.world.hand(side) for side in HANDS}
         self.world.refresh_grip_forces()
         for side in HANDS:
@@ -364,9 +370,14 @@ class KnotScene:
             norm = float(np.linalg.norm(step))
             target = hand + step * min(1.0, spec.hand_speed * dt / norm) if norm > 1e-12 else hand
             target = self.above_table(self.yield_to_tension(side, hand, target))
-            result = self.robot.solve_ik(side, target, self.q)
-            self.q = result.q
-            placed = self.robot.hand_position(side, self.q)
+            holding = self._holding.get(side)
+            if not base_moved and holding is not None and np.array_equal(holding[0], target):
+                placed = holding[1]  # only this method moves the arms: the same target gives the same pose
+            else:
+                result = self.robot.follow_ik(side, target, self.q, dt)
+                self.q = result.q
+                placed = self.robot.hand_position(side, self.q)
+                self._holding[side] = (target, placed) if result.reached else None
             self.ik_error_max = max(self.ik_error_max, float(np.linalg.norm(placed - target)))
             self.world.set_hand(side, placed, float(new[2]))
         ring_now = self.ring_provider(self.tick).vertices
@@ -376,14 +387,16 @@ class KnotScene:
         # the hands move at constant speed through the tick: their mocap bodies follow the straight line from
         # where they were to where the arms put them, substep by substep (no jump at the tick)
         substeps = max(1, int(round(dt / self.world.spec.timestep)))
-        after = {side: self.world.hand(side) for side in HANDS}
-        for k in range(1, substeps + 1):
-            f = k / substeps
-            for side in HANDS:
-                self.world.data.mocap_pos[self.world.hand_mocap[side]] = before[side] + f * (after[side] - before[side])
-            started = time.perf_counter()
-            self.world.step(1)
-            self.physics_seconds += time.perf_counter() - started
+        mocap = [self.world.hand_mocap[side] for side in HANDS]
+        start = np.array([before[side] for side in HANDS])
+        fractions = np.arange(1, substeps + 1) / substeps
+        path = start + fractions[:, None, None] * (self.world.data.mocap_pos[mocap] - start)
+        mocap_pos, step = self.world.data.mocap_pos, self.world.step  # looked up once: 10 substeps a tick
+        started = time.perf_counter()
+        for placed in path:
+            mocap_pos[mocap] = placed
+            step(1)
+        self.physics_seconds += time.perf_counter() - started
         self.tick += 1
         self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
         self._measure(ring_now)

@@ -44,6 +44,10 @@ class JointLimits:
         lower, upper = at_limits
         return (lower & (step < 0.0)) | (upper & (step > 0.0))
 
+    def around(self, q: np.ndarray, reach: np.ndarray) -> JointLimits:
+        """These limits narrowed to ``q`` +- ``reach`` (n,) [rad], e.g. as far as velocity limits allow in a tick."""
+        return JointLimits(np.maximum(self.lower, q - reach), np.minimum(self.upper, q + reach))
+
     def interior(self, fractions: np.ndarray) -> np.ndarray:
         """Configurations (..., n) [rad] at ``fractions`` (..., n) [-] of each joint's range."""
         return self.lower + fractions * (self.upper - self.lower)
