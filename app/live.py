@@ -92,6 +92,11 @@ class Timeline:
         return cls(q_from, q_start, approach, tuple(trajectories), columns)
 
     @property
+    def moved(self) -> list[int]:
+        """Indexes into q of the joints a play moves: both arms' (a hand opened or closed meanwhile stays so)."""
+        return sorted(j for columns in self.columns.values() for j in columns)
+
+    @property
     def duration(self) -> float:
         """Approach plus the longest trajectory [s]."""
         return self.approach + max((t.duration for t in self.trajectories), default=0.0)
@@ -240,8 +245,9 @@ class Motion:
     def _play_tick(self) -> str | None:
         timeline: Timeline = self._data["timeline"]
         t = self.ticks / TICK_HZ
-        q = timeline.at(t)
-        self.state.set_q(q)  # the pose is the app's state while it plays (a connected robot follows it)
+        moved = timeline.moved
+        # the pose is the app's state while it plays (a connected robot follows it)
+        q = self.state.set_joints(moved, timeline.at(t)[moved])
         self.scene.set_robot(q)
         if t >= timeline.duration:
             return f"played: {self._data['summary']}; {timeline.duration:.2f} s in all"
@@ -253,8 +259,8 @@ class Motion:
         dt = 1.0 / TICK_HZ
         approach: Timeline | None = data["approach"]
         if approach is not None and self.ticks * dt < approach.approach:
-            q = approach.at(self.ticks * dt)
-            self.state.set_q(q)
+            moved = approach.moved
+            q = self.state.set_joints(moved, approach.at(self.ticks * dt)[moved])
             self.scene.set_robot(q)
             return None
         loop = disturbed(snapshot.base_loop(), snapshot.disturbances, dt)(data["steps"])
@@ -275,7 +281,8 @@ class Motion:
                 continue
             q = robot.follow_ik(side, reference, q, dt).q  # one velocity-limited descent: the arm never jumps
             data["trail"].setdefault(side, [x]).append(robot.hand_position(side, q))
-        self.state.set_q(q)
+        moved = [robot.joint_names.index(name) for side in snapshot.sides() for name in robot.arm_joint_names(side)]
+        q = self.state.set_joints(moved, q[moved])
         self.state.set_live_loop(loop)
         self.scene.set_robot(q)
         self.scene.set_trail([np.array(path) for path in data["trail"].values()])

@@ -367,6 +367,17 @@ def test_stop_ends_a_play_where_it_is(app):
     assert app.motion.mode is None and "stopped by the user" in panel(app, InsertionPanel).result.content
 
 
+def test_a_hand_closed_during_a_play_stays_closed(app):
+    hand = app.robot.joint_names.index("RHand")
+    app.set(hand_speed=0.01)  # slow: 12 s (the fixture puts everything back)
+    app.toggle_play()
+    assert wait_for(lambda: app.motion.ticks > 2, 30) is not None
+    app.set_hand("right", False)
+    ticks = app.motion.ticks
+    assert wait_for(lambda: app.motion.ticks > ticks + 10, 30) is not None  # the play went on
+    assert app.motion.mode == "play" and app.state.snapshot().q[hand] == 0.0
+
+
 def test_the_start_is_explicit_draggable_and_resettable(app):
     snapshot, solution = app.latest()
     default = readout(app)
