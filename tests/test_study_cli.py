@@ -77,7 +77,7 @@ def test_stopping_and_alphabeta_cli(tmp_path):
     (["--trajectories", "0"], "1..100000"),
     (["--trajectories", "1e9"], "whole number"),
     (["--radius", "1e308"], "(0, 1000]"),
-    (["--vertex-spacing", "nan"], "finite"),
+    (["--vertex-spacing", "nan"], "(0, 2.0944]"),
     (["--max-steps", "10000000"], "1..10000"),
     (["--start", "1,2"], "start"),
     (["--start", "1,a,2"], "start"),

@@ -6,7 +6,7 @@ figures. The noise study is split into independent chunks that run in this
 process (default), on a local process pool (``--scheduler processes``) or on a
 Dask cluster (``--scheduler tcp://HOST:PORT``), with identical numbers.
 
-Module level imports only the standard library (see :mod:`app.cli`).
+Module level imports only the standard library and :mod:`app.options` (see :mod:`app.cli`).
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+
+from app.options import bounded_float, bounded_int
 
 STUDIES = {
     "noise": "the 42,000-attempt deformation study: quality, delay, failures and a claim-by-claim verdict",
@@ -42,39 +44,9 @@ MAX_WORKERS = 256
 MAX_LEVELS = 100  # noise levels, pairs, ratios
 
 
-def _positive(text: str, limit: float = MAX_LENGTH) -> float:
-    value = _number(text, "value")
-    if not 0 < value <= limit:
-        raise argparse.ArgumentTypeError(f"must be in (0, {limit:g}], got {text}")
-    return value
-
-
-def _positive_upto(limit: float):
-    return lambda text: _positive(text, limit)
-
-
-def _count(text: str, limit: int = MAX_TRAJECTORIES) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if not 1 <= value <= limit:
-        raise argparse.ArgumentTypeError(f"must be in 1..{limit}, got {value}")
-    return value
-
-
-def _count_upto(limit: int):
-    return lambda text: _count(text, limit)
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be a whole number, got {text!r}") from None
-    if not 0 <= value < 2**64:
-        raise argparse.ArgumentTypeError(f"seed must lie in [0, 2**64), got {value}")
-    return value
+POSITIVE_LENGTH = bounded_float(0.0, MAX_LENGTH)  # [m]
+COUNT = bounded_int(1, MAX_TRAJECTORIES)
+SEED = bounded_int(0, 2**64 - 1)
 
 
 def _point(text: str) -> tuple[float, float, float]:
@@ -107,27 +79,20 @@ def _pair(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _ratio(text: str) -> float:
-    value = _number(text, "ratio")
-    if not 0 < value <= 1e6:
-        raise argparse.ArgumentTypeError(f"alpha/beta ratio must be in (0, 1e6], got {text}")
-    return value
-
-
 def _common(sub: argparse.ArgumentParser, name: str) -> None:
     sub.add_argument("--out", default=f"./study-{name}", metavar="DIR", help=f"output folder (default ./study-{name})")
-    sub.add_argument("--seed", type=_seed, default=0, help="seed of the counter-based noise (default 0)")
+    sub.add_argument("--seed", type=SEED, default=0, help="seed of the counter-based noise (default 0)")
     sub.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _loop_options(sub: argparse.ArgumentParser, max_steps: int) -> None:
     sub.add_argument("--start", type=_point, default=(2.0, 0.0, 2.0), metavar="X,Y,Z",
                      help="start point [m] (default 2,0,2, the authors' scripts)")
-    sub.add_argument("--gamma", type=_positive, default=0.05, help="step length, at most 1000 m (default 0.05)")
-    sub.add_argument("--max-steps", type=_count_upto(MAX_MOVES), default=max_steps,
+    sub.add_argument("--gamma", type=POSITIVE_LENGTH, default=0.05, help="step length, at most 1000 m (default 0.05)")
+    sub.add_argument("--max-steps", type=bounded_int(1, MAX_MOVES), default=max_steps,
                      help=f"most moves per path, 1..{MAX_MOVES} (default {max_steps})")
-    sub.add_argument("--radius", type=_positive, default=1.0, help="loop radius, at most 1000 m (default 1)")
-    sub.add_argument("--vertex-spacing", type=_positive_upto(2.0944), default=0.1, metavar="RAD",
+    sub.add_argument("--radius", type=POSITIVE_LENGTH, default=1.0, help="loop radius, at most 1000 m (default 1)")
+    sub.add_argument("--vertex-spacing", type=bounded_float(0.0, 2.0944), default=0.1, metavar="RAD",
                      help="angle between loop vertices, in [6.3e-5, 2 pi/3] rad (at most 100000 vertices; "
                      "default 0.1: 63 vertices)")
 
@@ -137,7 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     noise = studies.add_parser("noise", help=STUDIES["noise"], description=STUDIES["noise"])
     _common(noise, "noise")
     _loop_options(noise, 200)
-    noise.add_argument("--trajectories", type=_count, default=1000,
+    noise.add_argument("--trajectories", type=COUNT, default=1000,
                        help=f"attempts per setting, 1..{MAX_TRAJECTORIES} (default 1000)")
     noise.add_argument("--sigmas", type=_sigmas, default=(0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3), metavar="S,S,...",
                        help="noise std levels [m] (default 0,0.05,...,0.3)")
@@ -148,32 +113,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     noise.add_argument("--plane", choices=("nominal", "fitted"), default="nominal",
                        help="plane of the alpha/beta split: the nominal XY plane (default, the authors' scripts) "
                             "or the noisy loop's best-fit plane at each step")
-    noise.add_argument("--chunk-size", type=_count, default=250,
+    noise.add_argument("--chunk-size", type=COUNT, default=250,
                        help="trajectories per independent chunk (default 250; no effect on the numbers)")
     noise.add_argument("--scheduler", default="processes", metavar="WHERE",
                        help="'processes' (default: a spawned local process pool, one worker per core), "
                             "'local' (this process, numba threads on all cores) or a Dask address tcp://HOST:PORT")
-    noise.add_argument("--workers", type=_count_upto(MAX_WORKERS), default=None,
+    noise.add_argument("--workers", type=bounded_int(1, MAX_WORKERS), default=None,
                        help=f"processes for --scheduler processes, 1..{MAX_WORKERS}")
 
     stopping = studies.add_parser("stopping", help=STUDIES["stopping"], description=STUDIES["stopping"])
     _common(stopping, "stopping")
     stopping.add_argument("--shapes", nargs="+", choices=("planar", "folded", "double"),
                           default=["planar", "folded", "double"], help="loops (default all three)")
-    stopping.add_argument("--starts", type=_count_upto(MAX_STARTS), default=8,
+    stopping.add_argument("--starts", type=bounded_int(1, MAX_STARTS), default=8,
                           help=f"start points per loop, 1..{MAX_STARTS} (default 8)")
-    stopping.add_argument("--height", type=_positive, default=1.0,
+    stopping.add_argument("--height", type=POSITIVE_LENGTH, default=1.0,
                           help="distance of the start ring from the loop, in mean radii (default 1)")
-    stopping.add_argument("--ring-radius", type=_positive, default=0.6,
+    stopping.add_argument("--ring-radius", type=POSITIVE_LENGTH, default=0.6,
                           help="radius of the start ring, in mean radii (default 0.6)")
-    stopping.add_argument("--gamma", type=_positive, default=0.02, help="step length [m] (default 0.02)")
-    stopping.add_argument("--max-steps", type=_count_upto(MAX_MOVES), default=1000,
+    stopping.add_argument("--gamma", type=POSITIVE_LENGTH, default=0.02, help="step length [m] (default 0.02)")
+    stopping.add_argument("--max-steps", type=bounded_int(1, MAX_MOVES), default=1000,
                           help=f"most moves per path, 1..{MAX_MOVES} (default 1000)")
 
     alphabeta = studies.add_parser("alphabeta", help=STUDIES["alphabeta"], description=STUDIES["alphabeta"])
     _common(alphabeta, "alphabeta")
     _loop_options(alphabeta, 400)
-    alphabeta.add_argument("--ratios", type=_ratio, nargs="+", default=None, metavar="R",
+    alphabeta.add_argument("--ratios", type=bounded_float(0.0, 1e6), nargs="+", default=None, metavar="R",
                            help="alpha/beta ratios (default 1, sqrt2, 2, 10, 100 and their inverses)")
     parser.set_defaults(_study_parser=parser)
 
