@@ -608,13 +608,14 @@ class PassPlan:
 
 
 def _current_rope_loop(scene: KnotScene):
-    """``(rope vertices, the rope's own loop as a Loop)`` now, or None while there is no loop to pass through."""
+    """``(rope vertices, the rope's own loop as a Loop, its plane)`` now, or None while there is no loop to pass
+    through."""
     pair = scene.loop_pair
     if pair is None:
         return None
     rope = scene.world.rope()
     loop = rope_loop(rope, pair=pair)
-    return None if loop is None else (rope, loop)
+    return None if loop is None else (rope, loop, loop.plane())
 
 
 def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]], descend: float = 0.0,
@@ -635,8 +636,7 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
     current = _current_rope_loop(scene)
     if current is None:
         return None
-    rope, loop = current
-    plane = loop.plane()
+    rope, _, plane = current
     c, n = plane.centroid, plane.normal
     up = np.array([0.0, 0.0, 1.0])
     for route in routes:
@@ -682,8 +682,7 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     current = _current_rope_loop(scene)
     if current is None:
         return None
-    rope, loop = current
-    plane = loop.plane()
+    rope, loop, plane = current
     c, n = plane.centroid, plane.normal
     radius = float(np.max(np.linalg.norm(loop.vertices - c, axis=1))) + rim
     index = scene.end_index(end)
