@@ -391,11 +391,11 @@ class KnotScene:
         start = np.array([before[side] for side in HANDS])
         fractions = np.arange(1, substeps + 1) / substeps
         path = start + fractions[:, None, None] * (self.world.data.mocap_pos[mocap] - start)
-        mocap_pos, step = self.world.data.mocap_pos, self.world.step  # looked up once: 10 substeps a tick
+        mocap_pos, physics_step = self.world.data.mocap_pos, self.world.step  # looked up once: 10 substeps a tick
         started = time.perf_counter()
-        for placed in path:
-            mocap_pos[mocap] = placed
-            step(1)
+        for hands_now in path:
+            mocap_pos[mocap] = hands_now
+            physics_step(1)
         self.physics_seconds += time.perf_counter() - started
         self.tick += 1
         self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
