@@ -87,8 +87,7 @@ class Timeline:
     def build(cls, robot, q_from, q_start, trajectories, speed_fraction: float) -> Timeline:
         q_from, q_start = np.asarray(q_from, float), np.asarray(q_start, float)
         approach = float(velocity_limited_times(q_from, q_start[None], robot.velocity_limits, speed_fraction)[-1])
-        columns = {side: [robot.joint_names.index(n) for n in robot.arm_joint_names(side)]
-                   for side in ("left", "right")}
+        columns = {side: robot.arm_joint_indices(side).tolist() for side in ("left", "right")}
         return cls(q_from, q_start, approach, tuple(trajectories), columns)
 
     @property
@@ -281,7 +280,7 @@ class Motion:
                 continue
             q = robot.follow_ik(side, reference, q, dt).q  # one velocity-limited descent: the arm never jumps
             data["trail"].setdefault(side, [x]).append(robot.hand_position(side, q))
-        moved = [robot.joint_names.index(name) for side in snapshot.sides() for name in robot.arm_joint_names(side)]
+        moved = np.concatenate([robot.arm_joint_indices(side) for side in snapshot.sides()])
         q = self.state.set_joints(moved, q[moved])
         self.state.set_live_loop(loop)
         self.scene.set_robot(q)
@@ -310,7 +309,7 @@ class Motion:
                 self.set_target(side, target, replace=False)
                 chasing = True
         # only the arms moved here: a hand opened or closed meanwhile keeps its new value
-        moved = [self.robot.joint_names.index(name) for side in targets for name in self.robot.arm_joint_names(side)]
+        moved = np.concatenate([self.robot.arm_joint_indices(side) for side in targets])
         q = self.state.set_joints(moved, q[moved])
         self.scene.set_robot(q)
         report = "; ".join(misses) or ("moving to the target" if chasing else "targets reached")

@@ -111,6 +111,10 @@ class Robot:
         """The joints the IK moves for ``side``, from the shoulder out."""
         return self._arms[self._side(side)][1].arm.joint_names
 
+    def arm_joint_indices(self, side: str) -> np.ndarray:
+        """Where :meth:`arm_joint_names` of ``side`` sit in a configuration ``q`` (same order)."""
+        return self._arms[self._side(side)][0].copy()
+
     def arm_solver(self, side: str) -> ArmSolver:
         """The IK of ``side``'s arm on its own Pinocchio model (arm angles in :meth:`arm_joint_names` order,
         points in the :meth:`to_root` frame)."""

@@ -56,7 +56,7 @@ def change_to_flush(app, repeats: int) -> np.ndarray:
 def set_robot_times(app, repeats: int) -> np.ndarray:
     """Seconds per ``set_robot`` with the right arm's joints moving a little each call."""
     robot = app.robot
-    arm = [robot.joint_names.index(n) for n in robot.arm_joint_names("right")]
+    arm = robot.arm_joint_indices("right")
     q0 = app.state.snapshot().q
     times = []
     for i in range(repeats):

@@ -81,7 +81,7 @@ def main(quick: bool = False) -> int:
     count = 200 if quick else 2000
     repeats = 5 if quick else 30
     sides = ("left", "right")
-    index = {side: np.array([nao.joint_names.index(name) for name in nao.arm_joint_names(side)]) for side in sides}
+    index = {side: nao.arm_joint_indices(side) for side in sides}
     solvers = {side: nao.arm_solver(side) for side in sides}
     pinks = {side: PinkArm(solvers[side], nao.neutral()[index[side]]) for side in sides}
 
