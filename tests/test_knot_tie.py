@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from robots.knotting import CERTAIN, RECIPES, Disturbance, Faults, recipe, tie
+from robots.knotting.actions import holding_step, keeps_hold
 from robots.knotting.events import Condition, Fallback
+from robots.knotting.rope import RopeSpec, WorldSpec
+from robots.knotting.scene import KnotScene, SceneSpec
+from robots.knotting.trials import randomised
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -143,11 +147,76 @@ def test_a_forced_miss_recovers_by_retracing_and_inserting_again(robot):
 
 
 def test_a_forced_loose_knot_recovers_by_tightening_again(robot):
-    result = tie("4_1", robot=robot, faults=Faults(loose=True))
+    result = tie("3_1", robot=robot, faults=Faults(loose=True))
     assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.RETIGHTEN, "10")]
     tightenings = [s.condition for s in result.steps if s.action == "tighten"]
     assert tightenings == [Condition.LOOSE, Condition.TIGHT]
     assert result.success, _why(result)
+    # the right hand took Rf again nearer the knot; while its hand was open the helper pinched the cord where
+    # the hand had held it (so the tail did not drop), and let go once the hand held it again
+    loose = next(s for s in result.steps if s.condition is Condition.LOOSE)
+    regrip = next(s for s in result.steps if s.action == "regrip" and s.arm == "right")
+    before = [g for g in result.grasps if g.side == "right" and g.time <= loose.end][-1]
+    after = [g for g in result.grasps if g.side == "right" and g.time > loose.end]
+    assert regrip.condition is Condition.REACHED_CLOSED and len(after) == 1
+    assert after[0].vertex < before.vertex and after[0].time == pytest.approx(regrip.end)
+    pinch = [e for e in result.fixture_events if e.time >= loose.end][:2]
+    assert [e.vertices for e in pinch] == [(before.vertex,), ()] and pinch[0].center is not None
+    assert pinch[1].time == pytest.approx(regrip.end, abs=1e-3)  # step times are kept to 4 decimals
+
+
+def test_an_insertion_the_arm_cannot_finish_is_carried_on_by_the_base(robot):
+    """A trial layout (4_1, batch seed 0, trial 8) where the loop lies at the edge of the arm's reach: the base
+    steps along, keeping its heading, and R0 goes through (it timed out standing still before)."""
+    layout = randomised("4_1", 0, 8)
+    result = tie("4_1", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    assert result.success, _why(result)
+    insertion = next(s for s in result.steps if s.step == "7" and s.action == "insertion")
+    assert insertion.condition is Condition.PASSED_THROUGH
+    times = np.array(result.scene.times)
+    during = (times >= insertion.start) & (times <= insertion.end)
+    base = np.array(result.scene.base_log)[during]
+    assert np.linalg.norm(base[-1, :2] - base[0, :2]) > 0.01  # it stepped along ...
+    assert np.ptp(base[:, 2]) < 1e-9  # ... without turning
+
+
+def test_legs_that_do_not_touch_after_the_turn_are_turned_further(robot):
+    """A trial layout (3_1, batch seed 0, trial 7) where after step 6.1 the legs hang 4 cm apart (no crossing
+    to hold): the base turns a little further and the fixture then holds the crossing."""
+    layout = randomised("3_1", 0, 7)
+    result = tie("3_1", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.TURN_FURTHER, "6")]
+    holds = [s.condition for s in result.steps if s.action == "fixture"]
+    assert holds == [Condition.NO_LOOP, Condition.CROSSING_HELD]
+    assert result.success, _why(result)
+
+
+def test_a_base_step_goes_only_as_far_as_the_other_hand_keeps_its_hold(unknot):
+    scene = unknot.scene  # at the end of the unknot both hands hold an end
+    assert all(v is not None for v in scene.world.held.values())
+    pose = scene.robot.base_pose
+    back = np.array([pose.x, pose.y]) - 0.3 * np.array([np.cos(pose.yaw), np.sin(pose.yaw)])
+    assert not keeps_hold(scene, "left", back, pose.yaw)  # 30 cm back: the left arm cannot keep Rf where it is
+    xy, yaw = holding_step(scene, "left", back, pose.yaw)
+    step = float(np.linalg.norm(xy - (pose.x, pose.y)))
+    assert 0.0 < step < 0.3 and yaw == pytest.approx(pose.yaw)
+    assert keeps_hold(scene, "left", xy, yaw)
+    further = xy + 0.01 * (back - xy) / np.linalg.norm(back - xy)
+    assert not keeps_hold(scene, "left", further, yaw)
+    assert scene.robot.base_pose == pose  # the checks leave the robot where it stands
+
+
+def test_a_base_sent_toward_the_table_settles_at_its_clearance(robot):
+    scene = KnotScene.create(SceneSpec(), RopeSpec(), WorldSpec(), robot)
+    centre = np.array(scene.world.spec.table_center)
+    scene.base_ref = np.array([*centre, scene.robot.base_pose.yaw])  # the middle of the table: never reached
+    for _ in range(200):
+        scene.advance()
+    pose = scene.robot.base_pose
+    assert np.linalg.norm(np.array([pose.x, pose.y]) - centre) == pytest.approx(scene.spec.base_clearance)
+    assert scene.base_settled()
+    scene.base_ref[:2] += (0.0, -0.3)  # away from the table: not there yet
+    assert not scene.base_settled()
 
 
 def test_disturbance_syntax():

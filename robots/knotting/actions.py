@@ -15,10 +15,12 @@ and cleans up in py_trees' ``terminate()`` (also when a parent interrupts it):
 | HoldCrossing | the fixture pinches the rope's crossing (and twists) | clamped |
 | Insertion | ``field.InsertionController`` on the loop as it is now | passed through, |B| fell (1-h) below its peak |
 | Retrace | back along the path of an insertion that missed | back at its start |
+| Regrip | the fixture pinches the held end, the hand goes nearer the knot | closed there (or on its old place) |
 | Tighten | both hands draw their ends apart | the cord's tension at both hands reaches ``tension`` [N] |
 
 Insertion fails when the hand no longer holds its end (dropped), when the
-path crosses the loop's plane outside the loop (missed) or after a timeout.
+path crosses the loop's plane outside the loop (missed) or after a timeout;
+where the arm's reach ends the base steps along (``follow``).
 Progress toward a goal is judged by one helper, :class:`Stall`.
 """
 
@@ -158,13 +160,52 @@ def reposition_base(scene: KnotScene, side: str, point: np.ndarray, reach: tuple
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         chosen = (target - np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]]), pose.yaw)
     xy, yaw = chosen
+    other = OTHER[side]
+    if not ride:
+        xy, yaw = holding_step(scene, other, xy, yaw)
     scene.base_ref = np.array([float(xy[0]), float(xy[1]), float(yaw)])
     if approach is not None:
         approach.shift(xy - scene.ring().centroid[:2])
-    other = OTHER[side]
     if ride and scene.world.held[other] is not None:
         return robot.to_torso(scene.hand(other)[None])[0]
     return None
+
+
+def holding_step(scene: KnotScene, side: str, xy: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
+    """The base pose on the way from where the base stands to (``xy`` [m], ``yaw`` [rad]) that goes farthest
+    while ``side``'s hand keeps its hold where it is (:func:`keeps_hold`; bisection on the fraction of the way,
+    1 mm resolution on a 10 cm step): a base step never drags a held end along."""
+    if keeps_hold(scene, side, xy, yaw):
+        return np.asarray(xy, float), float(yaw)
+    pose = scene.robot.base_pose
+    start = np.array([pose.x, pose.y])
+    turn = math.remainder(float(yaw) - pose.yaw, math.tau)
+    lo, hi = 0.0, 1.0
+    for _ in range(7):
+        mid = 0.5 * (lo + hi)
+        if keeps_hold(scene, side, start + mid * (np.asarray(xy, float) - start), pose.yaw + mid * turn):
+            lo = mid
+        else:
+            hi = mid
+    return start + lo * (np.asarray(xy, float) - start), pose.yaw + lo * turn
+
+
+def keeps_hold(scene: KnotScene, side: str, xy: np.ndarray, yaw: float) -> bool:
+    """Whether ``side``'s hand, if it holds the rope, still reaches where it is now (within the grasp
+    tolerance) with the base at (``xy`` [m], ``yaw`` [rad]): a base step must not drag a held end along (it
+    would pull a tail back out of the knot)."""
+    from robots import BasePose
+
+    if scene.world.held[side] is None:
+        return True
+    robot = scene.robot
+    here, now = robot.base_pose, scene.hand(side)
+    robot.base_pose = BasePose(float(xy[0]), float(xy[1]), float(yaw))
+    try:
+        placed = robot.hand_position(side, robot.solve_ik(side, now, scene.q).q)
+    finally:
+        robot.base_pose = here
+    return float(np.linalg.norm(placed - now)) <= scene.world.spec.grasp_tolerance
 
 
 class ApproachLoop(Action):
@@ -333,8 +374,7 @@ class Grasp(Action):
             scene.refs[side] = point
             gap = float(np.linalg.norm(x - point))
             if self.reach is not None and self.reach_stall.update(gap, self.dt):
-                base = scene.robot.base_pose
-                if np.linalg.norm(scene.base_ref[:2] - np.array([base.x, base.y])) < 1e-3:
+                if scene.base_settled():
                     reposition_base(scene, side, point, self.reach, self.base)
             if gap <= 0.8 * scene.world.spec.grasp_tolerance:
                 scene.world.grasp(side, index)
@@ -789,9 +829,12 @@ class Insertion(Action):
                  reach: tuple[float, float] | None = None, base: ApproachLoop | None = None, rim: float = 0.02,
                  rim_side: str = "hand", rim_dir: Callable[[KnotScene], np.ndarray | None] | None = None,
                  patience: float = 1.0, descend: float = 0.0, draw: float = 0.0,
+                 follow: tuple[float, float] | None = None, follow_patience: float = 0.4,
+                 follow_ahead: float = 0.02,
                  nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side, self.rim_dir = reach, base, rim, rim_side, rim_dir
+        self.follow, self.follow_patience, self.follow_ahead = follow, follow_patience, follow_ahead
         self.patience = patience
         self.end, self.target, self.hysteresis, self.standoff = end, Target(target), hysteresis, standoff
         self.receiver = receiver
@@ -841,6 +884,7 @@ class Insertion(Action):
         self.base_goal = None
         self.other_local = None
         self.stall = Stall(self.patience, 1e-4)
+        self.headway = Stall(self.follow_patience, 5e-4)
         self.side_of_plane = None
         self.path: list[np.ndarray] = []
         self.drawing: np.ndarray | None = None
@@ -922,6 +966,28 @@ class Insertion(Action):
             else:
                 self.staged = True
 
+    def _follow(self, loop: Loop, x: np.ndarray, reference: np.ndarray) -> None:
+        """The base steps along when the hand has made no headway through the loop for ``follow_patience``
+        [s] (the arm's reach): it shifts, keeping its heading, so the point ``follow_ahead`` [m] on along the
+        field path sits at torso (``follow[0]``, +-``follow[1]``) of the hand; the scene keeps it off the
+        table."""
+        plane = loop.plane()
+        if not self.headway.update(-float((x - plane.centroid) @ plane.normal), self.dt):
+            return
+        step = reference - x
+        ahead = x + self.follow_ahead * step / max(float(np.linalg.norm(step)), 1e-9)
+        robot = self.scene.robot
+        local = robot.to_torso(ahead[None])[0]
+        want = np.array([self.follow[0], (-1.0 if self.side == "right" else 1.0) * self.follow[1]])
+        yaw = robot.base_pose.yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        shift = local[:2] - want
+        xy = self.scene.base_ref[:2] + np.array([c * shift[0] - s * shift[1], s * shift[0] + c * shift[1]])
+        xy, yaw = holding_step(self.scene, OTHER[self.side], xy, float(self.scene.base_ref[2]))
+        self.scene.base_ref = np.array([float(xy[0]), float(xy[1]), yaw])
+        if self.base is not None:
+            self.base.shift(xy - self.scene.ring().centroid[:2])
+
     def _missed(self, loop: Loop, x: np.ndarray) -> bool:
         """The hand crossed the loop's plane outside the loop, and has not passed through it."""
         plane = loop.plane()
@@ -979,6 +1045,8 @@ class Insertion(Action):
             return self.finish(Status.FAILURE, Condition.INSERTION_STOPPED, self.controller.stop_reason.value)
         if self.nudge is not None:  # a forced fault: something shoves the hand (see runner.Faults)
             reference = self.nudge(self, x, reference)
+        elif self.follow is not None:
+            self._follow(oriented, x, reference)
         scene.refs[side] = reference
         other = OTHER[side]
         if self.receiver and scene.world.held[other] is None:
@@ -1020,19 +1088,24 @@ class Retrace(Action):
 
 
 class Regrip(Action):
-    """Re-tightening's first move: the hand holding ``end`` lets go and takes the cord again nearer the knot.
+    """Re-tightening's first move: the hand holding ``end`` takes the cord again nearer the knot.
 
     The candidates are the vertices from ``inset`` outside the knot's core
     (:func:`knot_core`) out to the one held now, those the arm reaches where
-    the robot stands; the hand lets go and heads for the candidate nearest to
-    it each tick (a released tail swings) and closes on whichever candidate
-    comes within the grasp tolerance. When no candidate is in reach the hand
-    keeps what it holds (SUCCESS at once).
+    the robot stands. The fixture (the helper) first pinches the cord where
+    the hand holds it, so the tail stays spanned between the knot and the
+    pinch instead of dropping when the hand opens; the hand then goes for the
+    candidate nearest the knot, then the next one out when it cannot get
+    there (:class:`Stall` with ``patience`` [s]), and closes on whichever
+    comes within the grasp tolerance; then the helper lets go. When no
+    candidate works the hand takes its old place again, which the pinch kept
+    where it was (SUCCESS, "kept its grasp"); when no candidate is in reach
+    at all the hand keeps what it holds (SUCCESS at once).
     """
 
     action = "regrip"
 
-    def __init__(self, name, scene, step, arm, log, end: str = "Rf", inset: int = 3, patience: float = 3.0,
+    def __init__(self, name, scene, step, arm, log, end: str = "Rf", inset: int = 3, patience: float = 1.0,
                  **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.end, self.inset, self.patience = end, inset, patience
@@ -1045,7 +1118,6 @@ class Regrip(Action):
         self.side = next((s for s, v in world.held.items() if v is not None and
                           (v < world.vertices // 2) == (self.end == "R0")), None)
         self.candidates: list[int] = []
-        self.widened = False
         self.stall = Stall(self.patience, 5e-4)
         if self.side is None:
             return
@@ -1056,12 +1128,19 @@ class Regrip(Action):
         first = max(core[0] - self.inset, 0) if self.end == "R0" else min(core[1] + self.inset, world.vertices - 1)
         outward = -1 if self.end == "R0" else 1
         rope, robot = world.rope(), scene.robot
-        for v in range(first, held, outward):
+        for v in range(first, held, outward):  # nearest the knot first
             placed = robot.hand_position(self.side, robot.solve_ik(self.side, rope[v], scene.q).q)
             if np.linalg.norm(placed - rope[v]) <= 0.5 * world.spec.grasp_tolerance:
                 self.candidates.append(v)
         if self.candidates:
+            self.held = held
+            self.candidates.append(held)  # the last resort: its old place, kept by the pinch
+            world.clamp([held], f"holds {self.end} while the {self.side} hand takes the cord nearer the knot")
             world.release(self.side)
+
+    def cleanup(self) -> None:
+        if self.candidates and self.scene.world.clamped == [self.held]:
+            self.scene.world.clamp([], f"lets go of {self.end}")
 
     def run(self) -> Status:
         if self.side is None:
@@ -1069,22 +1148,19 @@ class Regrip(Action):
         if not self.candidates:
             return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, "kept the grasp: nothing nearer in reach")
         world = self.scene.world
-        rope = world.rope()
-        x = self.scene.hand(self.side)
-        gaps = np.linalg.norm(rope[self.candidates] - x, axis=1)
-        k = int(np.argmin(gaps))
-        if gaps[k] <= 0.8 * world.spec.grasp_tolerance:
-            world.grasp(self.side, self.candidates[k])
-            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, f"vertex {self.candidates[k]}")
-        self.scene.refs[self.side] = rope[self.candidates[k]]
-        if self.stall.update(float(gaps[k]), self.dt):
-            if self.widened:
+        goal = self.candidates[0]
+        target = world.rope()[goal]
+        gap = float(np.linalg.norm(target - self.scene.hand(self.side)))
+        if gap <= 0.8 * world.spec.grasp_tolerance:
+            world.grasp(self.side, goal)
+            world.clamp([], f"lets go of {self.end}: the {self.side} hand holds it again")
+            detail = "kept its grasp: nothing nearer came within reach" if goal == self.held else f"vertex {goal}"
+            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, detail)
+        self.scene.refs[self.side] = target
+        if self.stall.update(gap, self.dt):
+            if len(self.candidates) == 1:
                 return self.finish(Status.FAILURE, Condition.TIMEOUT, "could not take hold of the cord again")
-            # nothing nearer the knot came within reach: take the cord anywhere on this side of the knot
-            self.widened = True
-            end = 0 if self.end == "R0" else world.vertices - 1
-            step = 1 if self.candidates[0] > end else -1
-            self.candidates = list(range(end, self.candidates[0] + step, step))
+            self.candidates.pop(0)
         return Status.RUNNING
 
 

@@ -150,6 +150,7 @@ class Fallback(enum.StrEnum):
     REGRASP = "regrasp"  # the rope was dropped during an insertion: grasp it again
     RETRY_INSERTION = "retry_insertion"  # an insertion missed the loop: back off and insert again
     RETIGHTEN = "retighten"  # the knot came out loose: grasp the ends again and pull once more
+    TURN_FURTHER = "turn_further"  # after step 6.1 the legs do not touch: turn the base a little further
 
 
 @dataclass(frozen=True)

@@ -46,18 +46,28 @@ class Tuning:
             that the arm reaches (when the end itself is out of reach) [-].
         draw: After passing through the rope's loop, the hand draws R0 on this far [m] straight out of the
             loop (a tail for the other hand to take, long enough not to slip back while tightening).
-        lower_to: Step 8 first takes Rf down through the ring to this far [m] below the ring's centre (out
-            in front of the robot), so the ring is not in the way when the knot is pulled tight.
-        drop_at: Where (torso frame x, y) [m] step 8 lets Rf go, in front of the robot.
+        lower_to: Step 8 first takes Rf down through the ring to this far [m] below the ring's centre (beside
+            the knot), so the ring is not in the way when the knot is pulled tight.
+        drop_clearance: Least horizontal distance [m] from the knot (the fixture's pinch) of where step 8 lets Rf
+            go.
         tension: The tightening criterion: cord tension at each hand [N].
         pull_speed: Speed at which the hands draw the ends apart while tightening [m/s].
         pull_limit: Farthest each hand pulls in one tightening [m].
         staging_patience: How long [s] a hand going to a staging waypoint of step 7 may make no headway
             before it goes on to the next (the arm's reach).
         again_patience: The same for a second pass [s].
+        follow_patience: How long [s] the hand of step 7 may make no headway through the loop (the arm's
+            reach) before the base steps along.
+        follow_ahead: The base then brings the point this far [m] on along the field path within the arm's
+            reach (at ``reach``).
+        regrip_patience: How long [s] a hand re-grasping nearer the knot may make no headway toward a
+            vertex before it tries the next one out.
         tighten_timeout: Longest a tightening may take [s].
         route_offset: Candidate ways down through the ring pass this fraction of its radius off its centre [-].
         route_directions: How many such offset ways (evenly round the ring) the pass planner tries [-].
+        turn_further: How much further [rad] the base turns when after step 6.1 the legs do not touch (no
+            crossing to hold); the twist between them tightens, the crossing stays the one crossing.
+        further_turns: How many such further turns [-].
         regrasps: Re-grasps after a drop (step 3) [-].
         insertion_retries: Retries of an insertion that missed its loop [-].
         retightens: Re-tightenings of a loose knot [-].
@@ -80,15 +90,20 @@ class Tuning:
     reach_within: int = 8
     draw: float = 0.04
     lower_to: float = 0.06
-    drop_at: tuple[float, float] = (0.11, 0.0)
+    drop_clearance: float = 0.05
     tension: float = 0.6
     pull_speed: float = 0.04
     pull_limit: float = 0.25
     staging_patience: float = 1.0
     again_patience: float = 0.3
+    follow_patience: float = 0.4
+    follow_ahead: float = 0.02
+    regrip_patience: float = 1.0
     tighten_timeout: float = 30.0
     route_offset: float = 0.5
     route_directions: int = 8
+    turn_further: float = 0.5
+    further_turns: int = 2
     regrasps: int = 3
     insertion_retries: int = 2
     retightens: int = 3

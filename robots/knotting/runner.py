@@ -109,7 +109,7 @@ class TieResult:
         scene: The scene at the end (trajectories, rope states).
         tree_text: The tree rendered as text at the end.
         tree_nodes: ``(depth, name)`` of every tree node.
-        status_log: Node statuses, one dict per control tick.
+        status_log: Node statuses, one dict per recorded tick (every ``scene.record_every``) and one at the end.
         timing: Wall time [s] spent in the behaviour tree's ticks (``tree_s``), in the control tick's own work
             (references, IK, measurements: ``control_s``), in MuJoCo's steps (``physics_s``), in the
             ``on_tick`` callback (``callback_s``) and in the identification (``identify_s``).
@@ -210,7 +210,7 @@ class TieResult:
             "rope_states": {"dt": sc.rope_every * sc.spec.control_dt, "vertices": [r.tolist() for r in sc.rope_log]},
             "tree": self.tree_text,
             "tree_nodes": [[d, n] for d, n in self.tree_nodes],
-            "statuses": self.status_log[:: sc.record_every],
+            "statuses": self.status_log,
         }
 
 
@@ -283,7 +283,11 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
         started = clock()
         root.tick_once()
         status = root.status
-        status_log.append(statuses())
+        recorded = scene.tick % scene.record_every == 0 or status != Status.RUNNING
+        if recorded or on_tick is not None:
+            now = statuses()
+            if recorded:
+                status_log.append(now)
         tree_s += clock() - started
         if status != Status.RUNNING:
             break
@@ -298,7 +302,7 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
         advance_s += clock() - started
         if on_tick is not None:
             started = clock()
-            on_tick(scene, status_log[-1])
+            on_tick(scene, now)
             callback_s += clock() - started
     final = scene.world.rope()
     started = clock()

@@ -159,7 +159,8 @@ def polyline_distance(a: np.ndarray, b: np.ndarray, closed_b: bool = False) -> f
 
 @dataclass
 class Clearances:
-    """The smallest gaps seen over a run (capsule axes and surfaces) [m].
+    """The smallest gaps seen at the recorded steps of a run (every ``record_every`` ticks; capsule axes and
+    surfaces) [m].
 
     Attributes:
         self_distance: Between non-adjacent rope edges (axis to axis); the rope's diameter means touching.
@@ -331,6 +332,12 @@ class KnotScene:
             point[2] = floor
         return point
 
+    def base_settled(self) -> bool:
+        """The base is where its reference takes it (within 1 mm; a reference too near the table counts as
+        reached where the base stops at the table's clearance)."""
+        pose = self.robot.base_pose
+        return float(np.linalg.norm(self._keep_off_table(self.base_ref[:2]) - (pose.x, pose.y))) < 1e-3
+
     def _keep_off_table(self, xy: np.ndarray) -> np.ndarray:
         cx, cy = self.world.spec.table_center
         d = xy - (cx, cy)
@@ -398,9 +405,9 @@ class KnotScene:
             physics_step(1)
         self.physics_seconds += time.perf_counter() - started
         self.tick += 1
-        self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
-        self._measure(ring_now)
-        if self.tick % self.record_every == 0:
+        if self.tick % self.record_every == 0:  # a recorded step: its stretch and clearances, its state
+            self.stretch_max = max(self.stretch_max, self.world.edge_stretch())
+            self._measure(ring_now)
             self.times.append(self.time)
             self.joints.append(self.q.copy())
             for side in HANDS:

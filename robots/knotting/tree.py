@@ -7,11 +7,13 @@
                                                              Sequence* [retrace, 3 insert Rf through the ring]]
         Sequence* "4" [bring Rf to arm 1, grasp Rf, release Rf]
         5 grasp R0 (lifted up through the ring)
-        Sequence* "6" [Selector* [6.1 turn base, 6.2 twist rope], fixture holds the crossing]   (first 6)
+        Sequence* "6" [Selector* [6.1 turn base, 6.2 twist rope],                              (first 6)
+                       Recover (turn further while the legs do not touch)
+                         Sequence* [Selector* [found a crossing, 6.1 turn further], fixture holds the crossing]]
         Selector* "6" [6.1 turn base, 6.2 twist rope]                                          (each further 6)
         Sequence* "7" [(fixture also holds the twists), face the loop,
                        Recover (retry a miss) Sequence* [retrace, insert R0 through the rope loop]]
-        Sequence* "8" [lower Rf out of the ring, release Rf]
+        Sequence* "8" [lower Rf out of the ring (the way farthest from the knot), release Rf]
         Sequence* "9" [grasp R0, release R0]
         Sequence* "10" [grasp Rf, Recover (re-tighten a loose knot)
                         Sequence* [Selector* [not loose, re-grasp nearer], tighten]]
@@ -70,8 +72,10 @@ from .actions import (
     Twist,
     plan_around,
     plan_pass,
+    rope_loop,
 )
 from .events import Condition, EventLog, Fallback, Target
+from .geometry import polyline_distance
 from .recipes import Recipe
 from .scene import KnotScene
 
@@ -122,6 +126,16 @@ def hold_point(which: str):
         ring = scene.ring().plane().centroid
         return np.r_[ring[:2], centre[2]] + _turned(scene, np.asarray(spec.hold(which), float) - centre)
     return point
+
+
+def knot_centre(scene: KnotScene) -> np.ndarray:
+    """Where the knot is [m]: the centroid of what the fixture pinches (the crossing), else of the rope's loop
+    (else of the rope)."""
+    rope = scene.world.rope()
+    if scene.world.clamped:
+        return rope[scene.world.clamped].mean(axis=0)
+    loop = rope_loop(rope, pair=scene.loop_pair)
+    return rope.mean(axis=0) if loop is None else loop.vertices.mean(axis=0)
 
 
 def below_ring(scene: KnotScene, side: str) -> np.ndarray:
@@ -205,8 +219,16 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                          enabled=lambda: turn_base, sign=spec.turn_sign),
                 Twist(f"{name}.2 twist rope", scene, "6.2", "both", log)])
             if count[6] == 1:
+                further = TurnBase(f"{name}.1 turn further", scene, "6.1", "base", log, approach=approach,
+                                   enabled=lambda: turn_base,
+                                   angle=lambda scene: spec.turn_sign * tune.turn_further)
+                hold = _sequence(f"{name} hold crossing", py_trees.composites.Selector(
+                    f"{name} crossing?", memory=True, children=[
+                        After(f"{name} found a crossing", log, {Condition.NO_LOOP}), further]),
+                    HoldCrossing(f"{name} fixture holds crossing", scene, "6", "fixture", log))
                 steps.append(_sequence(f"{name} loop and crossing", build,
-                                       HoldCrossing(f"{name} fixture holds crossing", scene, "6", "fixture", log)))
+                                       Recover(f"{name} (turn further if the legs do not touch)", hold, log, scene,
+                                               Fallback.TURN_FURTHER, {Condition.NO_LOOP}, tune.further_turns)))
             else:
                 steps.append(build)
         elif step == 7:
@@ -261,7 +283,9 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 rim_dir=rim_of if again else None,
                 patience=tune.again_patience if again else tune.staging_patience,
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
-                reach=tune.reach if again else None, base=approach, choose=holder_of("R0", "right"), draw=tune.draw,
+                reach=tune.reach if again else None, follow=tune.reach, follow_patience=tune.follow_patience,
+                follow_ahead=tune.follow_ahead, base=approach, choose=holder_of("R0", "right"),
+                draw=tune.draw,
                 nudge=nudge.get(name))
             children = []
             if recipe.twists > 1 and not again:
@@ -274,17 +298,47 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             children.append(insertion_with_retry(name, insert))
             steps.append(_sequence(f"{name} pass R0", *children))
         elif step == 8:
-            def beside_knot(scene, side):
-                """Below the ring, in front of the robot (where the other hand takes Rf again in step 10)."""
-                point = scene.robot.to_world(np.array([[tune.drop_at[0], tune.drop_at[1], 0.0]]))[0]
-                point[2] = scene.ring().plane().centroid[2] - tune.lower_to
-                return point
+            drop_plan: dict = {}
+
+            def clear_route(scene, side, memo=drop_plan):
+                """Rf's way out of the ring: down through it (one of :func:`candidate_routes`), out level with
+                the route's end until ``drop_clearance`` (horizontally) from the knot, then down to ``lower_to``
+                below the ring's centre, where Rf is let go. Of the routes whose last point the other hand
+                reaches (it takes Rf there in step 10), the one farthest from the knot (the rope from R0 to the
+                crossing): an end swept through the knot's strands would change the knot."""
+                if "route" not in memo:
+                    rope = scene.world.rope()
+                    pair = scene.loop_pair
+                    knot = rope[:pair[1] + 1] if pair is not None else rope[:-6]
+                    centre = knot_centre(scene)
+                    robot, other = scene.robot, OTHER[side]
+                    best = None
+                    for top, bottom in candidate_routes(scene, side, tune.route_offset, tune.route_directions):
+                        away = bottom[:2] - centre[:2]
+                        out = bottom.copy()
+                        if float(np.linalg.norm(away)) < tune.drop_clearance:
+                            if float(np.linalg.norm(away)) < 1e-3:  # right above it: out toward the robot
+                                pose = robot.base_pose
+                                away = np.array([pose.x, pose.y]) - centre[:2]
+                            out[:2] = centre[:2] + tune.drop_clearance * away / float(np.linalg.norm(away))
+                        drop = out.copy()
+                        drop[2] = scene.ring().plane().centroid[2] - tune.lower_to
+                        route = [top, bottom, out, drop]
+                        placed = robot.hand_position(other, robot.solve_ik(other, drop, scene.q).q)
+                        reached = float(np.linalg.norm(placed - drop)) <= scene.world.spec.grasp_tolerance
+                        score = (reached, polyline_distance(np.stack(route), knot))
+                        if best is None or score > best[0]:
+                            best = (score, route)
+                    memo["route"] = best[1]
+                return memo["route"]
 
             release = Release(f"{name} release Rf", scene, "8", "left", log, away=(0.0, 0.0, tune.backoff_up),
                               end="Rf")
             if count[8] == 1:  # first take Rf down out of the ring (later passes find it out already)
                 lower = Carry(f"{name} lower Rf out of ring", scene, "8", "left", log, end="Rf",
-                              via=(above_ring, below_ring, beside_knot), choose=holder_of("Rf", "left"))
+                              via=(above_ring, *(lambda scene, side, k=k: clear_route(scene, side)[k]
+                                                 for k in range(4))),
+                              choose=holder_of("Rf", "left"))
                 steps.append(_sequence(f"{name} lower and release Rf", lower, release))
             else:
                 steps.append(release)
@@ -305,8 +359,10 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
         elif step == 10:
             regrip = _sequence(
                 f"{name} re-grasp nearer",
-                Regrip(f"{name} re-grasp Rf nearer", scene, "10", "right", log, end="Rf", inset=tune.grasp_inset),
-                Regrip(f"{name} re-grasp R0 nearer", scene, "10", "left", log, end="R0", inset=tune.grasp_inset))
+                Regrip(f"{name} re-grasp Rf nearer", scene, "10", "right", log, end="Rf", inset=tune.grasp_inset,
+                       patience=tune.regrip_patience),
+                Regrip(f"{name} re-grasp R0 nearer", scene, "10", "left", log, end="R0", inset=tune.grasp_inset,
+                       patience=tune.regrip_patience))
             tighten = Tighten(f"{name} tighten", scene, "10", "both", log, tension=tune.tension,
                               speed=tune.pull_speed, limit=pull_limit or tune.pull_limit, timeout=tune.tighten_timeout)
             retry = py_trees.composites.Selector(f"{name} loose?", memory=True, children=[
