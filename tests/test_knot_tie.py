@@ -191,8 +191,8 @@ def test_legs_that_do_not_touch_after_the_turn_are_turned_further(robot):
     assert result.success, _why(result)
 
 
-def test_a_base_step_goes_only_as_far_as_the_other_hand_keeps_its_hold(unknot):
-    scene = unknot.scene  # at the end of the unknot both hands hold an end
+def test_a_base_step_goes_only_as_far_as_the_other_hand_keeps_its_hold(robot):
+    scene = tie("0_1", robot=robot).scene  # at the end of the unknot both hands hold an end
     assert all(v is not None for v in scene.world.held.values())
     pose = scene.robot.base_pose
     back = np.array([pose.x, pose.y]) - 0.3 * np.array([np.cos(pose.yaw), np.sin(pose.yaw)])
