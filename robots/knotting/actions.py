@@ -151,14 +151,12 @@ def reposition_base(scene: KnotScene, side: str, point: np.ndarray, reach: tuple
     chosen = None
     for k in sorted(range(-36, 37), key=abs):
         yaw = pose.yaw + math.radians(5.0 * k)
-        c, s = math.cos(yaw), math.sin(yaw)
-        xy = target - np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+        xy = target - heading_to_world(yaw, local)
         if np.linalg.norm(xy - centre) >= scene.spec.base_clearance - 1e-9:
             chosen = (xy, yaw)
             break
     if chosen is None:
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        chosen = (target - np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]]), pose.yaw)
+        chosen = (target - heading_to_world(pose.yaw, local), pose.yaw)
     xy, yaw = chosen
     other = OTHER[side]
     if not ride:
@@ -169,6 +167,12 @@ def reposition_base(scene: KnotScene, side: str, point: np.ndarray, reach: tuple
     if ride and scene.world.held[other] is not None:
         return robot.to_torso(scene.hand(other)[None])[0]
     return None
+
+
+def heading_to_world(yaw: float, xy) -> np.ndarray:
+    """A horizontal vector ``xy`` [m] given in the frame of a base heading ``yaw`` [rad], in the world."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
 
 
 def holding_step(scene: KnotScene, side: str, xy: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
@@ -979,10 +983,7 @@ class Insertion(Action):
         robot = self.scene.robot
         local = robot.to_torso(ahead[None])[0]
         want = np.array([self.follow[0], (-1.0 if self.side == "right" else 1.0) * self.follow[1]])
-        yaw = robot.base_pose.yaw
-        c, s = math.cos(yaw), math.sin(yaw)
-        shift = local[:2] - want
-        xy = self.scene.base_ref[:2] + np.array([c * shift[0] - s * shift[1], s * shift[0] + c * shift[1]])
+        xy = self.scene.base_ref[:2] + heading_to_world(robot.base_pose.yaw, local[:2] - want)
         xy, yaw = holding_step(self.scene, OTHER[self.side], xy, float(self.scene.base_ref[2]))
         self.scene.base_ref = np.array([float(xy[0]), float(xy[1]), yaw])
         if self.base is not None:
