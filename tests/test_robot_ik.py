@@ -161,32 +161,6 @@ def test_follow_moves_the_arm_continuously_into_and_past_the_edge_of_its_reach(n
     assert np.all(np.isfinite(errors))
 
 
-def test_follow_holds_still_just_short_of_a_target_a_joint_limit_keeps_out_of_reach():
-    # A state from a knotting run (trefoil trial 20): after a base step the left hand holds the rope's end
-    # 3.2 mm beyond what its arm reaches with LShoulderRoll at its lower limit. Every tick starts from the
-    # last; the hand must hold still at the closest point, not overshoot back and forth (it wandered by up to
-    # 17 mm, shaking the end out of a loose knot).
-    nao = load_nao()
-    nao.base_pose = BasePose(0.09370273823923186, -0.14045083793546925, -4.7980732832435)
-    index = arm_index(nao, "left")
-    q = nao.neutral()
-    q[index] = [0.06003391455683474, -0.314159, -0.22075321855766009, -0.9113851555405387,
-                -0.00141807337314062]
-    target = np.array([0.13675438525633113, 0.00044280341823907, 0.432093358058131])
-    closest = nao.solve_ik("left", target, q)
-    assert not closest.reached and 0.002 < closest.error < 0.005  # out of reach by a few millimetres
-    hands, errors = [], []
-    for _ in range(20):
-        result = nao.follow_ik("left", target, q, 0.02)
-        q = result.q
-        hands.append(nao.hand_position("left", q))
-        errors.append(result.error)
-    assert max(errors) <= errors[0] + 1e-9  # no tick ends farther than the first
-    assert np.all(np.diff(errors) <= 1e-12)  # ... nor farther than the tick before it
-    assert np.max(np.linalg.norm(np.diff(hands, axis=0), axis=1)) < 5e-4  # the hand holds still
-    assert errors[-1] < closest.error + 5e-4
-
-
 def test_follow_at_the_solution_needs_no_iteration_and_checks_its_input(nao):
     q_true = random_arm_configurations(nao, "right", 1, 13)[0]
     result = nao.follow_ik("right", nao.hand_position("right", q_true), q_true, 0.02)

@@ -190,22 +190,18 @@ class ArmSolver:
     def _descend(self, position: PositionTask, pointing: PointingTask | None, q: np.ndarray,
                  data, limits: JointLimits | None = None, max_iterations: int = MAX_ITERATIONS,
                  stop: float = _STOP_FRACTION * POSITION_TOLERANCE) -> tuple[np.ndarray, float, int]:
-        """Iterate from ``q``: the configuration that reached ``stop`` (with pointing, the last reaching one) or
-        else the closest iterate, its error [m] and the iterations spent.
+        """Iterate from ``q``: the final (or, with pointing, the last reaching) configuration, its error, iterations.
 
         ``limits``: the box every iterate stays in (default: the joints' position limits).
         ``max_iterations``: the budget; ``stop``: the error [m] that ends it.
         """
         limits = self.limits if limits is None else limits
         reached: tuple[np.ndarray, float] | None = None
-        closest: tuple[np.ndarray, float] = (q, np.inf)
         previous, stalled, iterations = np.inf, 0, 0
         for iteration in range(max_iterations + 1):
             hand = self.arm.hand_state(q, data)
             error = position.error(hand)
             error_norm = distance(error)
-            if error_norm < closest[1]:
-                closest = (q, error_norm)
             if error_norm <= stop:
                 reached = (q, error_norm)
                 if pointing is None:
@@ -225,10 +221,6 @@ class ArmSolver:
         if reached is not None and error_norm > stop:
             # The pointing task drifted the hand off the target: keep the last reaching iterate.
             return reached[0], reached[1], iterations
-        if pointing is None and closest[1] < error_norm:
-            # Short of an unreachable target (or of one a locked joint keeps out of reach) the Gauss-Newton
-            # steps can overshoot back and forth; the closest iterate keeps consecutive ticks from wandering.
-            return closest[0], closest[1], iterations
         return q, error_norm, iterations
 
     def _step(self, hand: HandState, q: np.ndarray, position: PositionTask, error: np.ndarray, error_norm: float,
