@@ -182,11 +182,14 @@ def test_an_insertion_the_arm_cannot_finish_is_carried_on_by_the_base(robot):
 
 
 def test_legs_that_do_not_touch_after_the_turn_are_turned_further(robot):
-    """A trial layout (3_1, batch seed 0, trial 7) where after step 6.1 the legs hang 4 cm apart (no crossing
-    to hold): the base turns a little further and the fixture then holds the crossing."""
-    layout = randomised("3_1", 0, 7)
-    result = tie("3_1", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    """The first half turn of 6.1 stops 0.6 rad short (a fault): the legs do not touch, so there is no crossing
+    to hold; the base turns 0.5 rad further, the fixture then holds the crossing and the trefoil ties. (Short
+    turns of 0.4 to 0.8 rad all need exactly one further turn; a layout that happens to leave the legs apart
+    would not survive a change of library release or machine: the run is chaotic.)"""
+    result = tie("3_1", robot=robot, faults=Faults(short_turn=0.6))
     assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.TURN_FURTHER, "6")]
+    turns = [s for s in result.steps if s.action == "turn base"]
+    assert len(turns) == 2 and turns[1].start >= turns[0].end
     holds = [s.condition for s in result.steps if s.action == "fixture"]
     assert holds == [Condition.NO_LOOP, Condition.CROSSING_HELD]
     assert result.success, _why(result)

@@ -81,11 +81,14 @@ class Faults:
         drop_at: The inserting hand drops the rope this long [s] into step 3.
         miss: A step label ("3", "7") whose first insertion is pushed sideways off its loop (it misses).
         loose: The first tightening stops after 1 cm of pull (the knot comes out loose).
+        short_turn: The first turn of step 6.1 stops this far [rad] short of its half turn (the legs may then
+            not touch).
     """
 
     drop_at: float | None = None
     miss: str | None = None
     loose: bool = False
+    short_turn: float = 0.0
 
 
 @dataclass
@@ -271,7 +274,8 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
     if faults.loose:
         def pull_limit() -> float:
             return 0.01 if not any(f.kind.value == "retighten" for f in log.fallbacks) else rcp.tuning.pull_limit
-    root = build_tree(rcp, scene, log, turn_base=turn_base, nudge=nudge, pull_limit=pull_limit)
+    root = build_tree(rcp, scene, log, turn_base=turn_base, nudge=nudge, pull_limit=pull_limit,
+                      short_turn=faults.short_turn)
     root.setup_with_descendants()
     statuses = StatusReader(root)
     dropped = faults.drop_at is None

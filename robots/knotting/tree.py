@@ -163,13 +163,14 @@ def _sequence(name: str, *children) -> py_trees.composites.Sequence:
 
 
 def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool = True,
-               nudge: dict[str, Callable] | None = None, pull_limit: Callable[[], float] | None = None
-               ) -> py_trees.behaviour.Behaviour:
+               nudge: dict[str, Callable] | None = None, pull_limit: Callable[[], float] | None = None,
+               short_turn: float = 0.0) -> py_trees.behaviour.Behaviour:
     """The recipe's behaviour tree (see the module docs). ``turn_base`` enables 6.1.
 
-    ``nudge`` (step -> function of the insertion) and ``pull_limit`` are the
-    forced faults of :func:`~.runner.tie` (a disturbance pushing a hand off its
-    path; a tightening cut short).
+    ``nudge`` (step -> function of the insertion), ``pull_limit`` and
+    ``short_turn`` [rad] are the forced faults of :func:`~.runner.tie` (a
+    disturbance pushing a hand off its path; a tightening cut short; a first
+    half turn of the base stopped short).
     """
     tune = recipe.tuning
     spec = scene.spec
@@ -216,7 +217,9 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
         elif step == 6:
             build = py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
                 TurnBase(f"{name}.1 turn base", scene, "6.1", "base", log, approach=approach,
-                         enabled=lambda: turn_base, sign=spec.turn_sign),
+                         enabled=lambda: turn_base, sign=spec.turn_sign,
+                         angle=(lambda scene: spec.turn_sign * (np.pi - short_turn))
+                         if short_turn and count[6] == 1 else None),
                 Twist(f"{name}.2 twist rope", scene, "6.2", "both", log)])
             if count[6] == 1:
                 further = TurnBase(f"{name}.1 turn further", scene, "6.1", "base", log, approach=approach,
