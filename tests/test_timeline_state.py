@@ -12,6 +12,7 @@ import pytest
 viser = pytest.importorskip("viser")
 
 from app.timeline.panel import NO_STEP, add_timeline_panel  # noqa: E402
+from app.timeline.player import Player  # noqa: E402
 from app.timeline.recording import Recording  # noqa: E402
 
 
@@ -160,25 +161,68 @@ def test_replay_needs_no_physics(panel, monkeypatch):
     assert not panel.runner.busy
 
 
-def test_playback_speed_loop_and_pause(panel):
-    rec = panel.recording
-    panel.player.speed = 2.0
+class HandClock:
+    """A clock [s] that moves only when the test says, so playback times are exact."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_playback_follows_the_clock_at_speed_then_pauses_and_loops():
+    clock = HandClock()
+    drawn: list[tuple[float, bool]] = []
+    player = Player(lambda t, playing: drawn.append((t, playing)), fps=100.0, clock=clock)
+    try:
+        player.duration = 5.0
+        player.speed = 2.0
+        player.wait(player.seek(1.0))
+        player.play()
+        clock.now += 0.6
+        assert until(lambda: drawn[-1] == (pytest.approx(2.2), True))
+        player.pause()
+        clock.now += 10.0  # paused: the clock moves, the time does not
+        player.wait(player.seek(player.time))
+        assert player.time == pytest.approx(2.2) and drawn[-1] == (pytest.approx(2.2), False)
+
+        player.play()
+        clock.now += 1.5  # 2.2 + 3.0 reaches the end: without loop it stops there
+        assert until(lambda: not player.playing)
+        assert player.time == 5.0 and drawn[-1] == (5.0, False)
+
+        player.loop = True
+        player.wait(player.seek(4.8))
+        player.play()
+        clock.now += 0.4  # 4.8 + 0.8 wraps to 0.6
+        assert until(lambda: drawn[-1] == (pytest.approx(0.6), True))
+        assert player.playing
+    finally:
+        player.close()
+
+
+def until(condition, timeout: float = 10.0) -> bool:
+    """Whether ``condition()`` holds within ``timeout`` [s] (a liveness bound, not a speed target)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.01)
+    return condition()
+
+
+def test_play_and_pause_buttons_follow_the_player(panel):
     panel.player.loop = False
     panel.seek(0.0)
     panel.player.play()
-    time.sleep(0.6)
-    t = panel.player.time
-    assert 0.8 < t < 1.6
+    assert panel.play.label == "Pause"
+    assert until(lambda: panel.player.time > 0.0)
     panel.player.pause()
-    assert panel.play.label == "Play"
-    panel.player.loop = True
-    panel.seek(rec.duration - 0.2, pause=False)
-    panel.player.play()
-    time.sleep(0.4)
-    assert panel.player.playing and panel.player.time < 1.0  # wrapped around
-    panel.player.pause()
-    panel.player.speed = 1.0
-    panel.player.loop = False
+    assert panel.play.label == "Play" and not panel.player.playing
+    paused_at = panel.player.time
+    time.sleep(0.2)
+    assert panel.player.time == paused_at
 
 
 def test_export_json_and_csv_then_upload_replays_identically(panel):

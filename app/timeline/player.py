@@ -1,6 +1,7 @@
 """Playback and scrubbing on one thread: the latest requested time is drawn, nothing queues.
 
-The time source is the wall clock: while playing, each frame shows
+The time source is a monotonic clock (by default the wall clock,
+``time.perf_counter``): while playing, each frame shows
 ``t = anchor + (now - anchor_wall) * speed``, so a slow frame is simply
 skipped (frames are dropped, the replay never falls behind). Seeks
 (:meth:`Player.seek`) collapse: a fast scrub draws only the latest time.
@@ -24,11 +25,14 @@ class Player:
         fps: Frames per second while playing (an upper bound).
         on_playing: Called with the new playing state when playback starts or stops
             (also when it reaches the end without looping).
+        clock: The time source [s]; monotonic. Tests pass a clock they advance by hand.
     """
 
     def __init__(self, render: Callable[[float, bool], None], fps: float = 30.0,
-                 on_playing: Callable[[bool], None] | None = None) -> None:
+                 on_playing: Callable[[bool], None] | None = None,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
         self._render, self._period, self._on_playing = render, 1.0 / fps, on_playing
+        self._clock = clock
         self._lock = threading.Condition()
         self._wake = threading.Event()
         self._time = 0.0
@@ -89,8 +93,8 @@ class Player:
     # ---------------------------------------------------------------- control
     def _rebase(self) -> None:
         if self._playing:
-            self._time = self._clock_time(time.perf_counter())
-        self._anchor = (self._time, time.perf_counter())
+            self._time = self._clock_time(self._clock())
+        self._anchor = (self._time, self._clock())
 
     def _clock_time(self, now: float) -> float:
         return self._anchor[0] + (now - self._anchor[1]) * self._speed
@@ -99,7 +103,7 @@ class Player:
         """Show time ``t`` [s] (clamped); playing continues from there. Returns the draw generation."""
         with self._lock:
             self._time = min(max(float(t), 0.0), self._duration)
-            self._anchor = (self._time, time.perf_counter())
+            self._anchor = (self._time, self._clock())
             self._requested += 1
             generation = self._requested
         self._wake.set()
@@ -112,7 +116,7 @@ class Player:
             if self._time >= self._duration:  # at the end: start over
                 self._time = 0.0
             self._playing = True
-            self._anchor = (self._time, time.perf_counter())
+            self._anchor = (self._time, self._clock())
             self._requested += 1
         self._wake.set()
         self._notify(True)
@@ -121,7 +125,7 @@ class Player:
         with self._lock:
             if not self._playing:
                 return
-            self._time = min(self._clock_time(time.perf_counter()), self._duration)
+            self._time = min(self._clock_time(self._clock()), self._duration)
             self._playing = False
             self._requested += 1
         self._wake.set()
@@ -154,11 +158,11 @@ class Player:
                 generation = self._requested
                 playing = self._playing
                 if playing:
-                    t = self._clock_time(time.perf_counter())
+                    t = self._clock_time(self._clock())
                     if t >= self._duration:
                         if self._loop and self._duration > 0:
                             t %= self._duration
-                            self._anchor = (t, time.perf_counter())
+                            self._anchor = (t, self._clock())
                         else:
                             t, self._playing, ended = self._duration, False, True
                     self._time = t
@@ -175,7 +179,7 @@ class Player:
                 self.frames += 1
                 self.render_ms.append(1e3 * (shown - began))
                 if playing and not ended:
-                    self.lag.append(max(0.0, anchor[0] + (shown - anchor[1]) * speed - t) / speed)
+                    self.lag.append(max(0.0, anchor[0] + (self._clock() - anchor[1]) * speed - t) / speed)
             with self._lock:
                 self._rendered = max(self._rendered, generation)
                 self._lock.notify_all()
