@@ -11,6 +11,7 @@ import pytest
 from robots.knotting import CERTAIN, RECIPES, Disturbance, Faults, recipe, tie
 from robots.knotting.actions import holding_step, keeps_hold
 from robots.knotting.events import Condition, Fallback
+from robots.knotting.identify import identify_open
 from robots.knotting.rope import RopeSpec, WorldSpec
 from robots.knotting.scene import KnotScene, SceneSpec
 from robots.knotting.trials import randomised
@@ -144,6 +145,29 @@ def test_a_forced_miss_recovers_by_retracing_and_inserting_again(robot):
     threes = [(s.action, s.condition) for s in result.steps if s.step == "3"]
     assert threes == [("insertion", Condition.MISSED_LOOP), ("retrace", Condition.TRAJECTORY_DONE),
                       ("insertion", Condition.PASSED_THROUGH)]
+    assert result.success, _why(result)
+
+
+def test_a_pass_that_did_not_make_its_knot_is_undone_and_made_again(robot):
+    """The check after step 7's pass expects the wrong knot once (a fault: a perception error). R0 backs out
+    along its path to the field phase's start, the pass is planned again from the rope as it is there, and
+    made again from that point (not down through the ring again); the trefoil ties."""
+    result = tie("3_1", robot=robot, faults=Faults(misjudge=True))
+    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.RETRY_INSERTION, "7")]
+    sevens = [s for s in result.steps if s.step == "7" and s.action in ("insertion", "retrace")]
+    assert [(s.action, s.condition) for s in sevens] == [
+        ("insertion", Condition.WRONG_KNOT), ("retrace", Condition.TRAJECTORY_DONE),
+        ("insertion", Condition.PASSED_THROUGH)]
+    assert sevens[0].detail == "the rope is 3_1, planned 0_1"
+    # R0 went back out of the loop: undone, the rope is no longer the trefoil that pass had made
+    scene = result.scene
+    frame = int(round(sevens[1].end / (scene.rope_every * scene.spec.control_dt)))
+    assert identify_open(scene.rope_log[frame], tries=100, seed=1).name != "3_1"
+    # the second attempt starts where the retrace ended (the field phase's start): it does not stage again
+    # (the first came down to that start from 5 cm above it)
+    times = np.array(scene.times)
+    hand = np.array(scene.hand_log["right"])[(times >= sevens[2].start) & (times <= sevens[2].end)]
+    assert hand[:, 2].max() - hand[0, 2] < 0.5 * recipe("3_1").tuning.descend
     assert result.success, _why(result)
 
 

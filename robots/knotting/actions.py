@@ -14,12 +14,13 @@ and cleans up in py_trees' ``terminate()`` (also when a parent interrupts it):
 | TurnBase | base rotates about the point between the hands, hands fixed in the torso frame | trajectory done |
 | HoldCrossing | the fixture pinches the rope's crossing (and twists) | clamped |
 | Insertion | ``field.InsertionController`` on the loop as it is now | passed through, |B| fell (1-h) below its peak |
-| Retrace | back along the path of an insertion that missed | back at its start |
+| Retrace | back along the path of an insertion that missed or made the wrong knot | back at its start |
 | Regrip | the fixture pinches the held end, the hand goes nearer the knot | closed there (or on its old place) |
 | Tighten | both hands draw their ends apart | the cord's tension at both hands reaches ``tension`` [N] |
 
 Insertion fails when the hand no longer holds its end (dropped), when the
-path crosses the loop's plane outside the loop (missed) or after a timeout;
+path crosses the loop's plane outside the loop (missed), when the rope after
+the pass is not the knot planned (wrong knot) or after a timeout;
 where the arm's reach ends the base steps along (``follow``).
 Progress toward a goal is judged by one helper, :class:`Stall`.
 """
@@ -662,8 +663,11 @@ def _current_rope_loop(scene: KnotScene):
     return None if loop is None else (rope, loop, loop.plane())
 
 
+PLAN_CLOSURES = 60  # random closures per look-ahead typing (fewer than the final 200: it runs mid-step)
+
+
 def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]], descend: float = 0.0,
-              approach: float = 0.035, closures: int = 60) -> PassPlan | None:
+              approach: float = 0.035, closures: int = PLAN_CLOSURES) -> PassPlan | None:
     """Which way down and which side R0 must take through the rope's own loop to make ``knot``, or None.
 
     A topological look-ahead on the rope as it is (the robot sees the rope;
@@ -711,7 +715,7 @@ class AroundPlan:
 
 
 def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 0.03, rim: float = 0.015,
-                closures: int = 60) -> AroundPlan | None:
+                closures: int = PLAN_CLOSURES) -> AroundPlan | None:
     """A second pass (7_3): which side of the loop's rim and which way through make ``knot``, or None.
 
     The same look-ahead as :func:`plan_pass`: for each entry side and each of
@@ -821,8 +825,15 @@ class Insertion(Action):
     toward a staging waypoint before it goes on to the next.
 
     A miss (the path crosses the loop's plane outside the loop) fails with
-    :attr:`Condition.MISSED_LOOP`; :attr:`failed_path` keeps the field phase's
-    path for :class:`Retrace`.
+    :attr:`Condition.MISSED_LOOP`. With ``expect`` (a function of the scene
+    giving the knot the pass was planned to make, or None), a pass whose rope
+    random closures then type as another knot fails with
+    :attr:`Condition.WRONG_KNOT` (e.g. the tail slid back out, or a strand of
+    the loop went through with it). Either way :attr:`failed_path` keeps the
+    field phase's path for :class:`Retrace`. The attempt after a retrace
+    starts its field phase from where the retrace left the hand (the staging
+    route is behind it), after ``replan(scene, side)`` (when given) has planned
+    the pass again from the rope as the retrace left it.
     """
 
     action = "insertion"
@@ -834,7 +845,8 @@ class Insertion(Action):
                  rim_side: str = "hand", rim_dir: Callable[[KnotScene], np.ndarray | None] | None = None,
                  patience: float = 1.0, descend: float = 0.0, draw: float = 0.0,
                  follow: tuple[float, float] | None = None, follow_patience: float = 0.4,
-                 follow_ahead: float = 0.02,
+                 follow_ahead: float = 0.02, expect: Callable[[KnotScene], str | None] | None = None,
+                 replan: Callable[[KnotScene, str], None] | None = None,
                  nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side, self.rim_dir = reach, base, rim, rim_side, rim_dir
@@ -853,7 +865,9 @@ class Insertion(Action):
         self.draw = draw  # [m] drawn on through the loop after the switching condition (a tail to take hold of)
         self.approach = approach
         self.nudge = nudge
+        self.expect, self.replan = expect, replan
         self.failed_path: np.ndarray | None = None
+        self.retraced = False  # set by Retrace: the next attempt starts at the field phase's start point
         self.side = arm
 
     def target_kind(self) -> Target | None:
@@ -872,6 +886,8 @@ class Insertion(Action):
         self.p = self.params or InsertionParams(1.0, 1.0, gamma)
         self.side = self.scene.holder(self.end) or self.arm
         self.arm = self.side
+        if self.retraced and self.replan is not None:
+            self.replan(self.scene, self.side)
         # the field package's stopping rule, tick by tick on the loop as it is now (no wire stop: the hand
         # may brush the rope's own loop; time-outs are the tree's business); its buffers grow as it goes
         self.controller = field.InsertionController(self.p, hysteresis=self.hysteresis, wire_tolerance=0.0,
@@ -883,7 +899,8 @@ class Insertion(Action):
             self.entry_side = self.entry_side or "near"  # no plan: from the robot's side
         self.entry = None if entry is None else np.asarray(entry, float) / np.linalg.norm(entry)
         self.staged = self.entry is None and self.entry_side is None
-        self.route = None
+        self.route = [] if self.retraced else None
+        self.retraced = False
         self.detour = None
         self.base_goal = None
         self.other_local = None
@@ -1023,7 +1040,7 @@ class Insertion(Action):
             scene.refs[side] = self.drawing
             gap = float(np.linalg.norm(x - self.drawing))
             if gap < 0.003 or self.stall.update(gap, self.dt):
-                return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH, f"drawn {100 * self.draw:.0f} cm on")
+                return self.through(f"drawn {100 * self.draw:.0f} cm on")
             return Status.RUNNING
         if self.orient is None:  # current direction: field at the hand points through the loop away from it
             plane = loop.plane()
@@ -1037,7 +1054,7 @@ class Insertion(Action):
         if reference is None:
             if self.controller.stop_reason is field.StopReason.FIELD_PEAK:
                 if self.draw <= 0:
-                    return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH)
+                    return self.through()
                 plane = oriented.plane()
                 out = plane.normal if float((x - plane.centroid) @ plane.normal) > 0 else -plane.normal
                 self.drawing = x + self.draw * out
@@ -1058,6 +1075,20 @@ class Insertion(Action):
         return Status.RUNNING
 
 
+    def through(self, detail: str = "") -> Status:
+        """The pass is done: SUCCESS, unless the rope is not the knot ``expect`` planned (same look-ahead
+        typing as :func:`plan_pass`)."""
+        from .identify import identify_open
+
+        expected = self.expect(self.scene) if self.expect is not None else None
+        if expected is not None:
+            found = identify_open(self.scene.world.rope(), tries=PLAN_CLOSURES, seed=1).name
+            if found != expected:
+                self.failed_path = np.array(self.path)
+                return self.finish(Status.FAILURE, Condition.WRONG_KNOT, f"the rope is {found}, planned {expected}")
+        return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH, detail)
+
+
 class Retrace(Action):
     """Fallback of a missed insertion: back along its path to where its field phase started (nothing if none)."""
 
@@ -1069,8 +1100,9 @@ class Retrace(Action):
 
     def start(self) -> None:
         path = self.insertion.failed_path
-        self.points = [] if path is None else list(path[::-1][::3]) + [path[0]]
+        self.points = [] if path is None or len(path) == 0 else list(path[::-1][::3]) + [path[0]]
         self.insertion.failed_path = None
+        self.insertion.retraced = bool(self.points)
         self.side = self.insertion.side
         self.stall = Stall(0.3, 5e-4)
 

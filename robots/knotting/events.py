@@ -24,6 +24,7 @@ class Condition(enum.StrEnum):
     PASSED_THROUGH = "passed_through"  # insertion: passed through and |B| dropped
     INSERTION_STOPPED = "insertion_stopped"  # insertion: the field controller stopped otherwise
     MISSED_LOOP = "missed_loop"  # insertion: the field peaked but the hand never passed through
+    WRONG_KNOT = "wrong_knot"  # insertion: through the loop, but the rope is not the knot the pass was planned for
     ROPE_DROPPED = "rope_dropped"  # the hand no longer holds the end it carries
     NO_LOOP = "no_loop"  # no target loop could be found
     CROSSING_HELD = "crossing_held"  # fixture: clamped the rope's crossing
@@ -43,6 +44,7 @@ CONDITION_TEXT: dict[Condition, str] = {
     Condition.PASSED_THROUGH: "passed through, |B| dropped",
     Condition.INSERTION_STOPPED: "insertion stopped",
     Condition.MISSED_LOOP: "missed the loop",
+    Condition.WRONG_KNOT: "passed through, not the knot planned",
     Condition.ROPE_DROPPED: "rope dropped",
     Condition.NO_LOOP: "no target loop",
     Condition.CROSSING_HELD: "crossing held",
@@ -148,7 +150,7 @@ class Fallback(enum.StrEnum):
     """A recovery the tree made before giving up."""
 
     REGRASP = "regrasp"  # the rope was dropped during an insertion: grasp it again
-    RETRY_INSERTION = "retry_insertion"  # an insertion missed the loop: back off and insert again
+    RETRY_INSERTION = "retry_insertion"  # an insertion missed the loop or made the wrong knot: back off, insert again
     RETIGHTEN = "retighten"  # the knot came out loose: grasp the ends again and pull once more
     TURN_FURTHER = "turn_further"  # after step 6.1 the legs do not touch: turn the base a little further
 

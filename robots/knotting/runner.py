@@ -83,12 +83,15 @@ class Faults:
         loose: The first tightening stops after 1 cm of pull (the knot comes out loose).
         short_turn: The first turn of step 6.1 stops this far [rad] short of its half turn (the legs may then
             not touch).
+        misjudge: The check after the first pass of step 7 takes the knot planned for another (a perception
+            error): the rope does not match it, so the pass is undone and made again.
     """
 
     drop_at: float | None = None
     miss: str | None = None
     loose: bool = False
     short_turn: float = 0.0
+    misjudge: bool = False
 
 
 @dataclass
@@ -275,7 +278,7 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
         def pull_limit() -> float:
             return 0.01 if not any(f.kind.value == "retighten" for f in log.fallbacks) else rcp.tuning.pull_limit
     root = build_tree(rcp, scene, log, turn_base=turn_base, nudge=nudge, pull_limit=pull_limit,
-                      short_turn=faults.short_turn)
+                      short_turn=faults.short_turn, misjudge=faults.misjudge)
     root.setup_with_descendants()
     statuses = StatusReader(root)
     dropped = faults.drop_at is None

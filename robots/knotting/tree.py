@@ -12,7 +12,8 @@
                          Sequence* [Selector* [found a crossing, 6.1 turn further], fixture holds the crossing]]
         Selector* "6" [6.1 turn base, 6.2 twist rope]                                          (each further 6)
         Sequence* "7" [(fixture also holds the twists), face the loop,
-                       Recover (retry a miss) Sequence* [retrace, insert R0 through the rope loop]]
+                       Recover (retry a miss or a wrong knot)
+                         Sequence* [retrace, insert R0 through the rope loop, then check the knot planned]]
         Sequence* "8" [lower Rf out of the ring (the way farthest from the knot), release Rf]
         Sequence* "9" [grasp R0, release R0]
         Sequence* "10" [grasp Rf, Recover (re-tighten a loose knot)
@@ -36,9 +37,12 @@ of the loop make the knot asked for), the robot walks round the table until
 the loop is edge-on in front of it with that side toward the inserting hand
 (:class:`~.actions.FaceLoop`), and R0 goes through with the field controller
 (target: the sub-chain between the crossing's vertices, at its current
-positions every tick): the clasp plus n half twists make the twist knots 3_1
-(n=1), 4_1 (n=2), 5_2 (n=3). 7_3 makes a second pass after three turns (7 8 9
-again), planned the same way round the loop's rim (:func:`~.actions.plan_around`).
+positions every tick). Random closures then type the rope: if it is not the
+knot planned (the tail slid back out, or a strand went through with it), R0
+backs out along its path and the pass is planned and made again. The clasp
+plus n half twists make the twist knots 3_1 (n=1), 4_1 (n=2), 5_2 (n=3). 7_3
+makes a second pass after three turns (7 8 9 again), planned the same way round
+the loop's rim (:func:`~.actions.plan_around`).
 Step 10 lifts the knot off the table, lets the fixture open and draws both
 ends apart until the cord's tension at both hands reaches the tuning's
 ``tension``.
@@ -164,13 +168,14 @@ def _sequence(name: str, *children) -> py_trees.composites.Sequence:
 
 def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool = True,
                nudge: dict[str, Callable] | None = None, pull_limit: Callable[[], float] | None = None,
-               short_turn: float = 0.0) -> py_trees.behaviour.Behaviour:
+               short_turn: float = 0.0, misjudge: bool = False) -> py_trees.behaviour.Behaviour:
     """The recipe's behaviour tree (see the module docs). ``turn_base`` enables 6.1.
 
-    ``nudge`` (step -> function of the insertion), ``pull_limit`` and
-    ``short_turn`` [rad] are the forced faults of :func:`~.runner.tie` (a
-    disturbance pushing a hand off its path; a tightening cut short; a first
-    half turn of the base stopped short).
+    ``nudge`` (step -> function of the insertion), ``pull_limit``,
+    ``short_turn`` [rad] and ``misjudge`` are the forced faults of
+    :func:`~.runner.tie` (a disturbance pushing a hand off its path; a
+    tightening cut short; a first half turn of the base stopped short; the
+    first pass's check expecting the wrong knot).
     """
     tune = recipe.tuning
     spec = scene.spec
@@ -179,6 +184,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     steps: list[py_trees.behaviour.Behaviour] = []
     count: dict[int, int] = {}
     plan: dict[str, object] = {}  # the pass direction planned at the first step 7
+    misjudged: list[str] = []  # the knot the misjudge fault made the first check expect
     hold_l = hold_point("left")
     hold_r = hold_point("right")
 
@@ -189,7 +195,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     def insertion_with_retry(name: str, insertion: Insertion) -> Recover:
         retrace = Retrace(f"{name} retrace", scene, insertion.step, insertion.arm, log, insertion)
         return Recover(f"{name} (retry if missed)", _sequence(f"{name} attempt", retrace, insertion), log, scene,
-                       Fallback.RETRY_INSERTION, {Condition.MISSED_LOOP}, tune.insertion_retries)
+                       Fallback.RETRY_INSERTION, {Condition.MISSED_LOOP, Condition.WRONG_KNOT},
+                       tune.insertion_retries)
 
     for step in recipe.steps:
         if step == 1:
@@ -270,6 +277,25 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 p = around(scene)
                 return None if p is None else p.rim
 
+            def expected(scene, again=again, planned=planned, around=around):
+                """The knot this pass was planned to make (None without a plan: nothing to check)."""
+                p = around(scene) if again else planned(scene, "pass") or planned(scene, "face")
+                if p is None:
+                    return None
+                if misjudge and not again and not misjudged:
+                    misjudged.append("0_1" if p.knot != "0_1" else "3_1")
+                    return misjudged[0]
+                return p.knot
+
+            def replan(scene, side, memo=plan, again=again, target=target):
+                """After a retrace the rope is not as it was planned on: plan again from where the hand is."""
+                if again:
+                    memo.pop("around", None)
+                    return
+                p = plan_pass(scene, target, [[scene.hand(side)]], 0.0, tune.rope_approach)
+                if p is not None:
+                    memo["pass"] = p
+
             def route_of(scene, side, again=again, planned=planned):
                 if again:
                     return ()
@@ -288,7 +314,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, follow=tune.reach, follow_patience=tune.follow_patience,
                 follow_ahead=tune.follow_ahead, base=approach, choose=holder_of("R0", "right"),
-                draw=tune.draw,
+                draw=tune.draw, expect=expected, replan=replan,
                 nudge=nudge.get(name))
             children = []
             if recipe.twists > 1 and not again:
