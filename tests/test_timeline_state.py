@@ -14,6 +14,7 @@ viser = pytest.importorskip("viser")
 from app.timeline.panel import NO_STEP, add_timeline_panel  # noqa: E402
 from app.timeline.player import Player  # noqa: E402
 from app.timeline.recording import Recording  # noqa: E402
+from tests.waiting import wait_for  # noqa: E402
 
 
 class FakeCamera:
@@ -181,7 +182,7 @@ def test_playback_follows_the_clock_at_speed_then_pauses_and_loops():
         player.wait(player.seek(1.0))
         player.play()
         clock.now += 0.6
-        assert until(lambda: drawn[-1] == (pytest.approx(2.2), True))
+        assert wait_for(lambda: drawn[-1] == (pytest.approx(2.2), True), 10.0) is not None
         player.pause()
         clock.now += 10.0  # paused: the clock moves, the time does not
         player.wait(player.seek(player.time))
@@ -189,27 +190,17 @@ def test_playback_follows_the_clock_at_speed_then_pauses_and_loops():
 
         player.play()
         clock.now += 1.5  # 2.2 + 3.0 reaches the end: without loop it stops there
-        assert until(lambda: not player.playing)
+        assert wait_for(lambda: not player.playing, 10.0) is not None
         assert player.time == 5.0 and drawn[-1] == (5.0, False)
 
         player.loop = True
         player.wait(player.seek(4.8))
         player.play()
         clock.now += 0.4  # 4.8 + 0.8 wraps to 0.6
-        assert until(lambda: drawn[-1] == (pytest.approx(0.6), True))
+        assert wait_for(lambda: drawn[-1] == (pytest.approx(0.6), True), 10.0) is not None
         assert player.playing
     finally:
         player.close()
-
-
-def until(condition, timeout: float = 10.0) -> bool:
-    """Whether ``condition()`` holds within ``timeout`` [s] (a liveness bound, not a speed target)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.01)
-    return condition()
 
 
 def test_play_and_pause_buttons_follow_the_player(panel):
@@ -217,7 +208,7 @@ def test_play_and_pause_buttons_follow_the_player(panel):
     panel.seek(0.0)
     panel.player.play()
     assert panel.play.label == "Pause"
-    assert until(lambda: panel.player.time > 0.0)
+    assert wait_for(lambda: panel.player.time > 0.0, 10.0) is not None
     panel.player.pause()
     assert panel.play.label == "Play" and not panel.player.playing
     paused_at = panel.player.time
