@@ -1074,7 +1074,6 @@ class Insertion(Action):
                 scene.refs[other] = field.next_reference(xo, oriented.reversed(), self.p)
         return Status.RUNNING
 
-
     def through(self, detail: str = "") -> Status:
         """The pass is done: SUCCESS, unless the rope is not the knot ``expect`` planned (same look-ahead
         typing as :func:`plan_pass`)."""
@@ -1100,7 +1099,7 @@ class Retrace(Action):
 
     def start(self) -> None:
         path = self.insertion.failed_path
-        self.points = [] if path is None or len(path) == 0 else list(path[::-1][::3]) + [path[0]]
+        self.points = [] if path is None else list(path[::-1][::3]) + [path[0]]
         self.insertion.failed_path = None
         self.insertion.retraced = bool(self.points)
         self.side = self.insertion.side

@@ -184,7 +184,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     steps: list[py_trees.behaviour.Behaviour] = []
     count: dict[int, int] = {}
     plan: dict[str, object] = {}  # the pass direction planned at the first step 7
-    misjudged: list[str] = []  # the knot the misjudge fault made the first check expect
+    misjudged: list[bool] = []  # the misjudge fault has acted (it acts once)
     hold_l = hold_point("left")
     hold_r = hold_point("right")
 
@@ -283,8 +283,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 if p is None:
                     return None
                 if misjudge and not again and not misjudged:
-                    misjudged.append("0_1" if p.knot != "0_1" else "3_1")
-                    return misjudged[0]
+                    misjudged.append(True)
+                    return "0_1" if p.knot != "0_1" else "3_1"
                 return p.knot
 
             def replan(scene, side, memo=plan, again=again, target=target):
