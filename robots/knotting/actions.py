@@ -257,7 +257,9 @@ class Grasp(Action):
     through its tube). With ``reach`` the base moves (rate limited) when the
     vertex is out of the arm's reach, and again whenever the hand stops getting
     closer for ``restall`` [s] (a moving ring shaking the end). With ``detour``
-    the hand goes round the rope when the straight way would sweep through it.
+    the hand goes round the rope when the straight way would sweep through it. With ``other_lift``, the other
+    hand goes to that waypoint while this one carries its end, when it rode along with a base move for reach (it
+    holds the rope, and is no longer where the next step needs it).
     """
 
     action = "grasp"
@@ -266,9 +268,11 @@ class Grasp(Action):
                  via: Sequence[Waypoint] = (), lift: Sequence[Waypoint] = (), reach: tuple[float, float] | None = None,
                  base: ApproachLoop | None = None, detour: bool = False, clearance: float = 0.015,
                  clearance_out: float = 0.04, restall: float = 0.5, ride: bool = True, within: int = 0,
-                 vertex_of: Callable[[KnotScene], int | None] | None = None, **kw) -> None:
+                 vertex_of: Callable[[KnotScene], int | None] | None = None, other_lift: Waypoint | None = None,
+                 **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.target, self.inset = target, inset
+        self.other_lift = other_lift
         self.via_points, self.lift_points = tuple(via), tuple(lift)
         self.reach, self.base = reach, base
         self.detour, self.clearance, self.clearance_out = detour, clearance, clearance_out
@@ -387,6 +391,9 @@ class Grasp(Action):
                 if not self.lift_points:
                     return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED)
                 self.carry = [w(scene, side) for w in self.lift_points]
+                other = OTHER[side]
+                if self.other_lift is not None and self.other_local is not None:  # it rode with the base
+                    scene.refs[other] = self.other_lift(scene, other)
                 self.leg_stall.reset()
             return Status.RUNNING
         if scene.world.held[side] != index:

@@ -151,7 +151,9 @@ _R0_HIGHER = ((0.0, 0.0, -0.02), (0.0, 0.0, 0.02))  # left (Rf) hold 2 cm lower,
 RECIPES: dict[str, Recipe] = {
     "0_1": Recipe("0_1", (1, 2, 3, 4, 5)),
     "3_1": Recipe("3_1", (1, 2, 3, 4, 5, 6, 7, 8, 9, 10)),
-    "4_1": Recipe("4_1", (1, 2, 3, 4, 5, 6, 6, 7, 8, 9, 10)),
+    # two turns take up rope in the legs' twists: on a short cord a 4 cm draw left R0 one or two vertices past the
+    # knot, and the loose knot slid off that end when the fixture let go for tightening; a 10 cm draw leaves a tail
+    "4_1": Recipe("4_1", (1, 2, 3, 4, 5, 6, 6, 7, 8, 9, 10), tuning=Tuning(draw=0.1)),
     # three turns take up rope in the legs' twists: R0's hand holds 4 cm higher than Rf's, so R0's leg keeps the
     # length to reach the rope's loop
     "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10), layout=(("hold_shift", _R0_HIGHER),)),

@@ -220,7 +220,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 Release(f"{name} release Rf (arm 2)", scene, "4", "right", log, away=tune.backoff_4)))
         elif step == 5:
             steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0", reach=tune.reach,
-                               base=approach, via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r)))
+                               base=approach, via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r),
+                               other_lift=hold_l))
         elif step == 6:
             build = py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
                 TurnBase(f"{name}.1 turn base", scene, "6.1", "base", log, approach=approach,
