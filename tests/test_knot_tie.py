@@ -205,6 +205,28 @@ def test_an_insertion_the_arm_cannot_finish_is_carried_on_by_the_base(robot):
     assert np.ptp(base[:, 2]) < 1e-9  # ... without turning
 
 
+def test_after_a_base_move_for_r0_both_hands_are_back_at_their_holds(robot):
+    """A trial layout (batch seed 0, trial 24) where R0 lies out of the right arm's reach in step 5: the base
+    steps and turns for it, and the left hand, holding Rf, rides along. Before, it stayed where the ride took it,
+    2 cm from the right hand: the base's half turn then twisted the legs only at the hands, they crossed nowhere,
+    and 3_1 and 4_1 failed at step 6. Now it goes back to its hold while R0 is lifted, so step 6 starts with the
+    hands a hold apart. (The precondition, a base move in step 5, is checked first: the run is chaotic.)"""
+    from robots.knotting.tree import hold_point
+
+    layout = randomised("0_1", 0, 24)
+    result = tie("0_1", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    assert result.success, _why(result)
+    five = next(s for s in result.steps if s.step == "5")
+    times = np.array(result.scene.times)
+    base = np.array(result.scene.base_log)[(times >= five.start) & (times <= five.end)]
+    assert np.linalg.norm(base[-1, :2] - base[0, :2]) > 0.05 and abs(base[-1, 2] - base[0, 2]) > 0.2
+    scene = result.scene
+    hands = {side: scene.world.hand(side) for side in ("left", "right")}
+    for side, hand in hands.items():
+        assert np.linalg.norm(hand - hold_point(side)(scene, side)) < 0.005, side
+    assert np.linalg.norm(hands["left"] - hands["right"]) > 1.6 * scene.spec.hold_offset
+
+
 def test_legs_that_do_not_touch_after_the_turn_are_turned_further(robot):
     """The first half turn of 6.1 stops 0.6 rad short (a fault): the legs do not touch, so there is no crossing
     to hold; the base turns 0.5 rad further, the fixture then holds the crossing and the trefoil ties. (Short
