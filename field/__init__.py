@@ -32,7 +32,7 @@ from .insertion import (
     weighted_field,
 )
 from .kernels import DEFAULT_CORE_RADIUS, MU0, solid_angle, wire_distance
-from .loop import PRESETS, Loop, Plane
+from .loop import PRESETS, Loop, Opening, Plane
 from .params import InsertionParams
 
 __all__ = [
@@ -45,6 +45,7 @@ __all__ = [
     "LoopProviderError",
     "InsertionParams",
     "Loop",
+    "Opening",
     "Plane",
     "StopReason",
     "biot_savart",

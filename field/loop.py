@@ -40,6 +40,20 @@ class Plane:
     residual: float
 
 
+@dataclass(frozen=True)
+class Opening:
+    """Where a loop is most open: the centre of the largest circle inside it, in its best-fit plane.
+
+    Attributes:
+        point: That centre [m], shape (3,), in the loop's best-fit plane.
+        clearance: Its distance from the loop's polyline projected on that plane [m] (the circle's radius);
+            0 when no point of the plane is inside the projected loop.
+    """
+
+    point: np.ndarray
+    clearance: float
+
+
 class Loop:
     """A closed polyline ``(n, 3)`` [m]; immutable, validated on construction.
 
@@ -51,7 +65,7 @@ class Loop:
             or when all are collinear.
     """
 
-    __slots__ = ("_vertices", "_plane")
+    __slots__ = ("_vertices", "_plane", "_opening")
 
     def __init__(self, vertices) -> None:
         if isinstance(vertices, np.ndarray) and vertices.ndim == 2 and len(vertices) > checks.MAX_VERTICES:
@@ -81,6 +95,7 @@ class Loop:
         array.setflags(write=False)
         self._vertices = array
         self._plane: Plane | None = None
+        self._opening: Opening | None = None
 
     # ----------------------------------------------------------------- basics
     @property
@@ -138,6 +153,46 @@ class Loop:
             residual = float(singular[2] / math.sqrt(self.n))
             self._plane = Plane(centroid, normal, axis1, axis2, residual)
         return self._plane
+
+    def room(self, point) -> float:
+        """Distance [m] of ``point (3,)``, projected on the best-fit plane, from the loop's projected polyline;
+        0 when the projection lies outside the loop (even-odd rule)."""
+        flat, polygon = self._in_plane(checks.coordinates("point", point, "(3,)")[None]), self._in_plane(self._vertices)
+        if not _inside(flat, polygon)[0]:
+            return 0.0
+        return float(_distance_to_closed(flat, polygon)[0])
+
+    def _in_plane(self, points: np.ndarray) -> np.ndarray:
+        """``points (m, 3)`` in the best-fit plane's (axis1, axis2) coordinates [m], shape (m, 2)."""
+        plane = self.plane()
+        return (points - plane.centroid) @ np.stack([plane.axis1, plane.axis2]).T
+
+    def opening(self) -> Opening:
+        """The centre of the largest circle inside the loop, projected on its best-fit plane (see :class:`Opening`).
+
+        For a circle or an ellipse that is the centroid. A soft loop hanging from a crossing is a teardrop or a
+        crescent: its centroid can lie near a strand, or outside the loop, while the bulb has room. A grid
+        over the projected loop (inside by the even-odd rule), then a finer grid round the best cell: the
+        centre is found to within about 1/400 of the loop's extent.
+        """
+        if self._opening is None:
+            plane = self.plane()
+            flat = self._in_plane(self._vertices)
+            low, high = flat.min(axis=0), flat.max(axis=0)
+            best, clearance, cell = np.zeros(2), 0.0, (high - low) / (_OPENING_GRID - 1)
+            for _ in range(2):
+                points = _grid(low, high, _OPENING_GRID)
+                inside = points[_inside(points, flat)]
+                if len(inside) == 0:
+                    break
+                distance = _distance_to_closed(inside, flat)
+                k = int(np.argmax(distance))
+                if distance[k] > clearance:
+                    best, clearance = inside[k], float(distance[k])
+                low, high = best - cell, best + cell
+                cell = 2 * cell / (_OPENING_GRID - 1)
+            self._opening = Opening(plane.centroid + best[0] * plane.axis1 + best[1] * plane.axis2, clearance)
+        return self._opening
 
     # -------------------------------------------------------------- transforms
     def reversed(self) -> Loop:
@@ -259,6 +314,34 @@ PRESETS = ("circle", "ellipse", "folded", "double", "trefoil", "saddle")
 
 
 # -------------------------------------------------------------------- helpers
+_OPENING_GRID = 25  # grid points per side of each of the two grids of Loop.opening
+
+
+def _grid(low: np.ndarray, high: np.ndarray, k: int) -> np.ndarray:
+    u, v = np.meshgrid(np.linspace(low[0], high[0], k), np.linspace(low[1], high[1], k))
+    return np.stack([u.ravel(), v.ravel()], axis=1)
+
+
+def _inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd rule: which ``points (m, 2)`` are inside the closed ``polygon (n, 2)``."""
+    x, y = points[:, :1], points[:, 1:]
+    a, b = polygon[None, :, :], np.roll(polygon, -1, axis=0)[None, :, :]
+    straddles = (a[..., 1] > y) != (b[..., 1] > y)
+    dy = np.where(straddles, b[..., 1] - a[..., 1], 1.0)
+    crossing_x = a[..., 0] + (y - a[..., 1]) * (b[..., 0] - a[..., 0]) / dy
+    return (np.count_nonzero(straddles & (x < crossing_x), axis=1) % 2) == 1
+
+
+def _distance_to_closed(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Distance of each of ``points (m, 2)`` from the closed polyline ``polygon (n, 2)``."""
+    ax, ay = polygon[:, 0], polygon[:, 1]
+    ex, ey = np.roll(ax, -1) - ax, np.roll(ay, -1) - ay
+    rx, ry = points[:, :1] - ax, points[:, 1:] - ay
+    t = np.clip((rx * ex + ry * ey) / np.maximum(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
+    dx, dy = rx - t * ex, ry - t * ey
+    return np.sqrt(np.min(dx * dx + dy * dy, axis=1))
+
+
 def _check_resolution(n) -> int:
     return checks.integer("loop resolution n", n, 3, checks.MAX_VERTICES)
 

@@ -659,6 +659,20 @@ class PassPlan:
     knot: str
 
 
+def pass_point(loop: Loop, room: float) -> np.ndarray:
+    """Where a hand aims to go through ``loop`` [m]: its centroid if it has ``room`` [m] there (from every
+    strand, in the loop's plane), else the loop's opening (the centre of the largest circle inside it,
+    :meth:`~field.Loop.opening`). A soft loop hanging from a crossing is often a teardrop or a crescent: at its
+    centroid the hand would push the strand ahead of it and the loop would slide off the end it carries."""
+    centroid = loop.plane().centroid
+    return centroid if loop.room(centroid) >= room else loop.opening().point
+
+
+def hand_room(scene: KnotScene) -> float:
+    """The room [m] a hand needs to pass a strand: its collision sphere's radius plus the cord's."""
+    return scene.world.spec.hand_radius + scene.world.rope_spec.radius
+
+
 def _current_rope_loop(scene: KnotScene):
     """``(rope vertices, the rope's own loop as a Loop, its plane)`` now, or None while there is no loop to pass
     through."""
@@ -682,7 +696,7 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
     order) and each side of the loop (closed by ``scene.loop_pair``), the
     curve is the rope with R0 continued along that way, ``descend`` [m] above
     the start point ``approach`` [m] off the loop on that side, the start
-    point, through the loop's centroid and on far away, and Rf continued far
+    point, through the loop at :func:`pass_point` and on far away, and Rf continued far
     upward. The first (route, side) whose curve random closures type as
     ``knot`` is the plan.
     """
@@ -691,8 +705,8 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
     current = _current_rope_loop(scene)
     if current is None:
         return None
-    rope, _, plane = current
-    c, n = plane.centroid, plane.normal
+    rope, loop, plane = current
+    c, n = pass_point(loop, hand_room(scene)), plane.normal
     up = np.array([0.0, 0.0, 1.0])
     for route in routes:
         for sign in (1.0, -1.0):
@@ -956,9 +970,10 @@ class Insertion(Action):
         return centroid + offsets[0] * self.side_dir + offsets[1] * n
 
     def start_point(self, loop: Loop) -> np.ndarray:
-        """Where the field phase starts: ``approach`` [m] off the loop's centroid along its normal, entry side."""
-        centroid, n = self._normal(loop)
-        return centroid + self.approach * n
+        """Where the field phase starts: ``approach`` [m] off the loop's :func:`pass_point` along its normal,
+        entry side."""
+        _, n = self._normal(loop)
+        return pass_point(loop, hand_room(self.scene)) + self.approach * n
 
     def _entry_from_robot(self, loop: Loop) -> np.ndarray:
         """The horizontal direction from the loop toward the robot ("near") or away from it ("far")."""
