@@ -650,7 +650,7 @@ class PassPlan:
     Attributes:
         route: Waypoints [m] the hand goes through on its way down to the loop.
         entry: Unit normal of the loop on the side the hand enters from (the field phase starts
-            ``approach`` off the loop's centroid along it).
+            ``approach`` off the loop's :func:`pass_point` along it).
         knot: The knot the look-ahead predicts.
     """
 
@@ -836,7 +836,7 @@ class Insertion(Action):
     its peak.
 
     With an ``entry`` direction the hand first goes through ``via`` waypoints,
-    then to a start point ``approach`` [m] off the loop's centroid on that side
+    then to a start point ``approach`` [m] off the loop's :func:`pass_point` on that side
     (round the rim, ``rim`` [m] outside the loop's largest radius, if it starts
     on the far side: it never passes through the loop on the way); with
     ``reach`` the base moves (rate limited) so the loop sits where the arm

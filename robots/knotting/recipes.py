@@ -30,8 +30,8 @@ class Tuning:
         ring_hysteresis: Fraction [-] by which |B| falls below its peak before an insertion through the
             ring stops (it has passed through).
         rope_hysteresis: The same for an insertion through the rope's own loop [-].
-        rope_approach: Distance [m] off the rope loop's centroid, on the entry side, where the field phase
-            of step 7 starts.
+        rope_approach: Distance [m] off the rope loop's pass point (`actions.pass_point`), on the entry side,
+            where the field phase of step 7 starts.
         rope_approach_again: The same for a second pass (7_3) [m].
         descend: Height [m] above the start point from which the hand of step 7 comes down to it (on the
             entry side, clear of the crossing).
