@@ -7,6 +7,7 @@ import pytest
 
 from field import PRESETS, Loop
 from field.kernels import wire_distance
+from tests.shapes import teardrop
 
 
 @pytest.mark.parametrize(
@@ -117,13 +118,6 @@ def test_bad_preset_sizes_are_named(kwargs, message):
         Loop.circle(**kwargs)
 
 
-def _teardrop(n: int = 48) -> np.ndarray:
-    """A hanging loop's shape [m]: a round bulb of radius 3 cm below a long narrow neck up to the crossing."""
-    t = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
-    neck = np.clip(np.sin(t), 0.0, None) ** 6
-    return np.stack([0.03 * np.cos(t) * (1 - 0.8 * neck), 0.03 * np.sin(t) + 0.12 * neck, np.zeros(n)], axis=1)
-
-
 def test_the_opening_of_a_circle_or_an_ellipse_is_its_centre():
     circle = Loop.circle(0.05, 32)
     ellipse = Loop.ellipse(0.05, 0.02, 40, center=(1.0, 2.0, 3.0))
@@ -136,7 +130,7 @@ def test_the_opening_of_a_circle_or_an_ellipse_is_its_centre():
 
 def test_the_opening_of_a_teardrop_is_in_its_bulb_and_matches_a_brute_force_search():
     rotation = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # a loop hanging in the xz plane
-    loop = Loop(_teardrop()).transformed(rotation, (0.2, -0.1, 0.4))
+    loop = Loop(teardrop()).transformed(rotation, (0.2, -0.1, 0.4))
     opening = loop.opening()
     plane = loop.plane()
     # brute force: a fine grid of the plane, the farthest point from the projected polyline that is inside
@@ -152,14 +146,11 @@ def test_the_opening_of_a_teardrop_is_in_its_bulb_and_matches_a_brute_force_sear
 
 
 def test_a_crescent_has_no_room_at_its_centroid_but_an_opening_in_its_horns():
-    t = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)
-    outer = np.stack([0.05 * np.cos(t), 0.05 * np.sin(t)], axis=1)
     # a crescent: the outer circle's right half, back along an inner arc
     half = np.linspace(-0.45 * math.pi, 0.45 * math.pi, 32)
     right = np.stack([0.05 * np.cos(half), 0.05 * np.sin(half)], axis=1)
     inner = np.stack([0.012 + 0.03 * np.cos(half[::-1]), 0.05 * np.sin(half[::-1])], axis=1)
     crescent = Loop(np.column_stack([np.vstack([right, inner]), np.zeros(64)]))
-    assert outer.shape == (64, 2)
     assert crescent.room(crescent.centroid) == 0.0  # the centroid is outside the crescent
     opening = crescent.opening()
     assert opening.clearance > 0.003

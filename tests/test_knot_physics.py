@@ -149,12 +149,10 @@ def test_two_point_closures_agree_with_topoly_on_a_tight_trefoil():
 def test_the_hand_aims_at_the_centroid_where_it_fits_and_else_at_the_opening():
     from field import Loop
     from robots.knotting.actions import pass_point
+    from tests.shapes import teardrop
 
-    t = np.linspace(0.0, 2 * math.pi, 48, endpoint=False)
-    neck = np.clip(np.sin(t), 0.0, None) ** 6
     # a teardrop hanging from its crossing (bulb radius 3 cm, a 12 cm neck), standing in the xz plane
-    flat = np.stack([0.03 * np.cos(t) * (1 - 0.8 * neck), 0.03 * np.sin(t) + 0.12 * neck], axis=1)
-    loop = Loop(np.column_stack([flat[:, 0], np.zeros(48), flat[:, 1]]))
+    loop = Loop(teardrop()[:, [0, 2, 1]])
     room = loop.room(loop.centroid)
     assert 0.02 < room < loop.opening().clearance - 0.005
     np.testing.assert_allclose(pass_point(loop, room - 1e-3), loop.centroid)  # the hand fits at the centroid
