@@ -257,6 +257,20 @@ def field_line_pixels(page) -> int:
     return int(((spread > 25) & (image[..., 2] >= image[..., 0])).sum())
 
 
+def settled_field_line_pixels(page, timeout: float = 40.0) -> int:
+    """:func:`field_line_pixels` once software WebGL has drawn the scene: over 1000, and two screenshots a
+    second apart within 5 % of each other (a page still drawing gives a growing count)."""
+    deadline = time.monotonic() + timeout
+    last = field_line_pixels(page)
+    while time.monotonic() < deadline:
+        time.sleep(1.0)
+        now = field_line_pixels(page)
+        if now > 1000 and abs(now - last) <= 0.05 * now:
+            return now
+        last = now
+    raise AssertionError(f"the fresh page's field lines never settled: {last} pixels after {timeout:g} s")
+
+
 def hide_panels(page) -> None:
     """Hide everything but the 3D view (panels, text, notifications) so the screenshot shows the scene alone."""
     page.add_style_tag(content="* { visibility: hidden !important; } canvas { visibility: visible !important; }")
@@ -282,17 +296,14 @@ def test_a_page_reconnecting_after_a_server_restart_gets_the_full_scene(browser,
         served = Served(port, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})  # the page reconnects itself
         served.wait_ready(180)
         assert eventually(lambda: number_box(page, "α (in-plane)").input_value() == "1.0", 120)  # replayed
-        time.sleep(8)  # let software WebGL draw
         hide_panels(page)
-        reconnected = field_line_pixels(page)
         fresh_page = open_page(browser, served.url, 900, 700)
-        time.sleep(8)
         hide_panels(fresh_page)
-        fresh = field_line_pixels(fresh_page)
+        fresh = settled_field_line_pixels(fresh_page)
         fresh_page.context.close()
-        print(f"field-line pixels: reconnected page {reconnected}, fresh page {fresh}")
-        assert fresh > 1000
-        assert reconnected > 0.6 * fresh  # grey lines (the bug) gave about a tenth
+        # the reconnected page had the whole wait for the fresh one to draw; grey lines (the bug) stay about a tenth
+        assert eventually(lambda: field_line_pixels(page) > 0.6 * fresh, 20)
+        print(f"field-line pixels: reconnected page {field_line_pixels(page)}, fresh page {fresh}")
     finally:
         if page is not None:
             page.context.close()
