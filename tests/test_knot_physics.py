@@ -159,3 +159,35 @@ def test_the_hand_aims_at_the_centroid_where_it_fits_and_else_at_the_opening():
     aimed = pass_point(loop, room + 1e-3)  # it does not: the bulb's centre
     np.testing.assert_allclose(aimed, loop.opening().point)
     assert np.linalg.norm(aimed - np.zeros(3)) < 0.005
+
+
+def test_a_retrace_backs_straight_off_a_loop_it_did_not_go_through_and_else_goes_back_along_its_path():
+    """A loop can slide ahead of the hand: the hand ends on the side it came from, and the path it recorded now
+    runs through the loop where it has moved. Going back along it would take the end through the loop."""
+    from robots import load_nao
+    from robots.knotting.actions import Insertion, Retrace
+    from robots.knotting.events import EventLog
+    from robots.knotting.scene import KnotScene
+
+    scene = KnotScene.create(robot=load_nao())
+    log = EventLog.empty()
+    insertion = Insertion("insert", scene, "3", "right", log, approach=0.04)
+    plane = scene.ring().plane()
+    insertion.entry = plane.normal
+    c, n, u = plane.centroid, plane.normal, plane.axis1
+    path = np.array([c + 0.04 * n, c + 0.02 * n, c - 0.005 * n, c - 0.01 * n])
+
+    def way_back(hand):
+        scene.world.set_hand("right", hand, 0.0)
+        insertion.failed_path = path
+        retrace = Retrace("retrace", scene, "3", "right", log, insertion)
+        retrace.start()
+        assert insertion.retraced and insertion.failed_path is None
+        return np.array(retrace.points)
+
+    entry_side = c + 0.01 * n + 0.01 * u
+    np.testing.assert_allclose(way_back(entry_side), [entry_side + 0.03 * n], atol=1e-12)
+    far_side = c - 0.01 * n
+    back = way_back(far_side)
+    np.testing.assert_allclose(back[0], path[-1])
+    np.testing.assert_allclose(back[-1], path[0])

@@ -1111,7 +1111,15 @@ class Insertion(Action):
 
 
 class Retrace(Action):
-    """Fallback of a missed insertion: back along its path to where its field phase started (nothing if none)."""
+    """Fallback of a missed insertion: undo it (nothing if it made no path).
+
+    A hand that went through the loop goes back along its path to where its
+    field phase started. A hand still on the entry side of the loop as it is
+    now (the loop slid ahead of it, or a strand went through with it) backs
+    straight off the loop along its normal, to the insertion's approach
+    distance: the loop has moved since, and the recorded path would now take
+    the end through it.
+    """
 
     action = "retrace"
 
@@ -1121,11 +1129,23 @@ class Retrace(Action):
 
     def start(self) -> None:
         path = self.insertion.failed_path
-        self.points = [] if path is None else list(path[::-1][::3]) + [path[0]]
         self.insertion.failed_path = None
-        self.insertion.retraced = bool(self.points)
         self.side = self.insertion.side
+        self.points = [] if path is None else self.way_back(path)
+        self.insertion.retraced = bool(self.points)
         self.stall = Stall(0.3, 5e-4)
+
+    def way_back(self, path: np.ndarray) -> list[np.ndarray]:
+        """The retrace's waypoints [m] from where the hand is now."""
+        insertion = self.insertion
+        loop = insertion.loop() or insertion.last_loop
+        if loop is not None and insertion.entry is not None:
+            centroid, n = insertion._normal(loop)
+            x = self.scene.hand(self.side)
+            h = float((x - centroid) @ n)
+            if h > 0:  # on the entry side
+                return [x + max(insertion.approach - h, 0.0) * n]
+        return list(path[::-1][::3]) + [path[0]]
 
     def run(self) -> Status:
         if not self.points:
