@@ -191,3 +191,31 @@ def test_a_retrace_backs_straight_off_a_loop_it_did_not_go_through_and_else_goes
     back = way_back(far_side)
     np.testing.assert_allclose(back[0], path[-1])
     np.testing.assert_allclose(back[-1], path[0])
+
+
+def test_a_retry_waits_for_the_loop_to_come_to_rest_before_it_plans_again():
+    from field import Loop
+    from robots import load_nao
+    from robots.knotting.actions import Insertion
+    from robots.knotting.events import EventLog
+    from robots.knotting.scene import KnotScene
+
+    scene = KnotScene.create(robot=load_nao())
+    replans = []
+    insertion = Insertion("insert", scene, "7", "right", EventLog.empty(), settle=(0.01, 1.0),
+                          replan=lambda scene, side: replans.append(side))
+    insertion.retraced = True
+    insertion.start()
+    assert insertion.settling and replans == []  # no plan yet: the loop is still swinging
+    ring = scene.ring().vertices
+    dt = insertion.dt
+    ticks = int(0.5 / dt)
+    assert not any(insertion.at_rest(Loop(ring + (0.0, 0.0, 0.02 * dt * k))) for k in range(ticks))  # 2 cm/s
+    assert insertion.at_rest(Loop(ring + (0.0, 0.0, 0.02 * dt * (ticks - 1) + 0.005 * dt)))  # then 5 mm/s
+    insertion.start()
+    assert all(insertion.at_rest(Loop(ring + (0.0, 0.0, 0.02 * dt * k))) is (k * dt >= 1.0 - 1e-9)
+               for k in range(1, int(1.2 / dt)))  # never at rest: it waits 1 s at most
+    insertion.retraced = True
+    insertion.settle = None
+    insertion.start()
+    assert not insertion.settling and replans == ["right"]  # without settle: planned at once

@@ -854,7 +854,9 @@ class Insertion(Action):
     field phase's path for :class:`Retrace`. The attempt after a retrace
     starts its field phase from where the retrace left the hand (the staging
     route is behind it), after ``replan(scene, side)`` (when given) has planned
-    the pass again from the rope as the retrace left it.
+    the pass again from the rope as the retrace left it; with ``settle`` (speed
+    [m/s], longest wait [s]) the hand first holds still until the loop's
+    centroid moves slower than that (the failed attempt pushed it; it swings).
     """
 
     action = "insertion"
@@ -868,6 +870,7 @@ class Insertion(Action):
                  follow: tuple[float, float] | None = None, follow_patience: float = 0.4,
                  follow_ahead: float = 0.02, expect: Callable[[KnotScene], str | None] | None = None,
                  replan: Callable[[KnotScene, str], None] | None = None,
+                 settle: tuple[float, float] | None = None,
                  nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side, self.rim_dir = reach, base, rim, rim_side, rim_dir
@@ -886,7 +889,7 @@ class Insertion(Action):
         self.draw = draw  # [m] drawn on through the loop after the switching condition (a tail to take hold of)
         self.approach = approach
         self.nudge = nudge
-        self.expect, self.replan = expect, replan
+        self.expect, self.replan, self.settle = expect, replan, settle
         self.failed_path: np.ndarray | None = None
         self.retraced = False  # set by Retrace: the next attempt starts at the field phase's start point
         self.side = arm
@@ -907,21 +910,12 @@ class Insertion(Action):
         self.p = self.params or InsertionParams(1.0, 1.0, gamma)
         self.side = self.scene.holder(self.end) or self.arm
         self.arm = self.side
-        if self.retraced and self.replan is not None:
-            self.replan(self.scene, self.side)
         # the field package's stopping rule, tick by tick on the loop as it is now (no wire stop: the hand
         # may brush the rope's own loop; time-outs are the tree's business); its buffers grow as it goes
         self.controller = field.InsertionController(self.p, hysteresis=self.hysteresis, wire_tolerance=0.0,
                                                     max_steps=None)
         self.last_loop = None
         self.orient = None
-        entry = self.fixed_entry if self.entry_of is None else self.entry_of(self.scene)
-        if entry is None and self.entry_of is not None:
-            self.entry_side = self.entry_side or "near"  # no plan: from the robot's side
-        self.entry = None if entry is None else np.asarray(entry, float) / np.linalg.norm(entry)
-        self.staged = self.entry is None and self.entry_side is None
-        self.route = [] if self.retraced else None
-        self.retraced = False
         self.detour = None
         self.base_goal = None
         self.other_local = None
@@ -930,6 +924,34 @@ class Insertion(Action):
         self.side_of_plane = None
         self.path: list[np.ndarray] = []
         self.drawing: np.ndarray | None = None
+        # a retry first lets the loop the failed attempt pushed come to rest, then plans from the rope at rest
+        self.settling = self.retraced and self.settle is not None
+        self.waited = 0.0
+        self.last_centroid: np.ndarray | None = None
+        if not self.settling:
+            self.plan()
+
+    def plan(self) -> None:
+        """This attempt's entry side and staging (after a retrace: the pass planned again, ``replan``, from
+        where the hand is, and no staging route: the field phase starts where the retrace left the hand)."""
+        if self.retraced and self.replan is not None:
+            self.replan(self.scene, self.side)
+        entry = self.fixed_entry if self.entry_of is None else self.entry_of(self.scene)
+        if entry is None and self.entry_of is not None:
+            self.entry_side = self.entry_side or "near"  # no plan: from the robot's side
+        self.entry = None if entry is None else np.asarray(entry, float) / np.linalg.norm(entry)
+        self.staged = self.entry is None and self.entry_side is None
+        self.route = [] if self.retraced else None
+        self.retraced = False
+
+    def at_rest(self, loop: Loop) -> bool:
+        """The loop's centroid moves slower than ``settle[0]`` [m/s], or the hand has waited ``settle[1]`` [s]."""
+        centroid = loop.plane().centroid
+        last, self.last_centroid = self.last_centroid, centroid
+        self.waited += self.dt
+        if self.waited >= self.settle[1]:
+            return True
+        return last is not None and float(np.linalg.norm(centroid - last)) < self.settle[0] * self.dt
 
     def reposition(self, loop: Loop) -> None:
         """Move the base (rate limited) so the field phase's start point sits at ``reach`` (torso x, |y|) of the
@@ -1051,6 +1073,11 @@ class Insertion(Action):
             return self.finish(Status.FAILURE, Condition.NO_LOOP)
         self.last_loop = loop
         x = scene.hand(side)
+        if self.settling:  # the hand holds where the retrace left it
+            if not self.at_rest(loop):
+                return Status.RUNNING
+            self.settling = False
+            self.plan()
         if not self.staged and self.reach is not None and self.base_goal is None:
             self.reposition(loop)
         if not self.staged and self.other_local is not None:  # the other hand rides along with the base

@@ -39,6 +39,9 @@ class Tuning:
         rim_again: The same for a second pass [m].
         again_speed: Speed of a second pass's field phase, as a fraction of the hand speed [-] (the tail
             slides round the first wrap).
+        settle_speed: A retried pass through the rope's loop first waits until the loop's centroid moves
+            slower than this [m/s] (the failed attempt pushed the loop; it swings back) ...
+        settle_patience: ... or for at most this long [s].
         twist_gap: Vertices beyond the crossing before a touching pair of legs counts as a twist [-].
         grasp_inset: A re-grasp for re-tightening closes this many vertices outside the knot's core [-].
         handover_inset: Step 9 takes R0 this many vertices in from its end [-].
@@ -84,6 +87,8 @@ class Tuning:
     rim: float = 0.02
     rim_again: float = 0.015
     again_speed: float = 0.4
+    settle_speed: float = 0.01
+    settle_patience: float = 2.0
     twist_gap: int = 0
     grasp_inset: int = 3
     handover_inset: int = 0

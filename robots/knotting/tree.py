@@ -39,7 +39,7 @@ the loop is edge-on in front of it with that side toward the inserting hand
 (target: the sub-chain between the crossing's vertices, at its current
 positions every tick). Random closures then type the rope: if it is not the
 knot planned (the tail slid back out, or a strand went through with it), R0
-backs out along its path and the pass is planned and made again. The clasp
+backs out (:class:`~.actions.Retrace`) and the pass is planned and made again. The clasp
 plus n half twists make the twist knots 3_1 (n=1), 4_1 (n=2), 5_2 (n=3). 7_3
 makes a second pass after three turns (7 8 9 again), planned the same way round
 the loop's rim (:func:`~.actions.plan_around`).
@@ -315,7 +315,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, follow=tune.reach, follow_patience=tune.follow_patience,
                 follow_ahead=tune.follow_ahead, base=approach, choose=holder_of("R0", "right"),
-                draw=tune.draw, expect=expected, replan=replan,
+                draw=tune.draw, expect=expected, replan=replan, settle=(tune.settle_speed, tune.settle_patience),
                 nudge=nudge.get(name))
             children = []
             if recipe.twists > 1 and not again:
