@@ -1142,10 +1142,9 @@ class Retrace(Action):
 
     A hand that went through the loop goes back along its path to where its
     field phase started. A hand still on the entry side of the loop as it is
-    now (the loop slid ahead of it, or a strand went through with it) backs
-    straight off the loop along its normal, to the insertion's approach
-    distance: the loop has moved since, and the recorded path would now take
-    the end through it.
+    now (the loop slid ahead of it) backs straight off the loop along its
+    normal, to the insertion's approach distance: the loop has moved since,
+    and the recorded path would now take the end through it.
     """
 
     action = "retrace"
