@@ -196,6 +196,9 @@ def test_play_turns_into_stop_and_reports_next_to_it(page):
     type_into(page, "Hand speed cap [m/s]", "0.02")  # a slow play: about 6 s
     try:
         assert eventually(lambda: number_box(page, "Hand speed cap [m/s]").input_value() == "0.02")
+        # the server has the slower cap (the readout's times grew) before Play: a click that overtook the
+        # typed value played at the old cap, and that short play could end before the panel showed Stop
+        assert eventually(lambda: readout(page) != before, 60)
         page.get_by_role("button", name="Play insertion").click()
         page.get_by_role("button", name="Stop", exact=True).wait_for(timeout=SETTLE * 1000)
         assert page.get_by_text("playing:").first.is_visible()
