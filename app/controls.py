@@ -105,6 +105,16 @@ class Settler:
             self._last_edit = time.monotonic()
             self._cond.notify_all()
 
+    def commit_typed(self) -> None:
+        """Commit every typed value now, without waiting for the pause (a Play or an export clicked right after
+        typing must use what was typed)."""
+        with self._cond:
+            commits = [(box, text, client) for box, (text, client, _) in self._typed.items()]
+            self._typed.clear()
+            self._cond.notify_all()
+        for box, text, client in commits:
+            box.commit(text, client)
+
     def pending(self, box: NumberBox) -> bool:
         """Whether ``box`` holds typed text not committed yet."""
         with self._cond:

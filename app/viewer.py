@@ -109,7 +109,8 @@ class App:
         self.server.flush()
 
     def latest(self):
-        """(Snapshot, Solution) including every change made so far."""
+        """(Snapshot, Solution) including every change made so far (numbers still being typed too)."""
+        self.settler.commit_typed()
         self.worker.wait()
         return self.last
 

@@ -9,6 +9,7 @@ import io
 import json
 import socket
 import threading
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -293,6 +294,19 @@ def test_typing_alpha_changes_the_path(app):
     assert snapshot.alpha == 3.0 and box.handle.value == "3.0"  # committed and shown in canonical form
     assert len(before.plans[0].insertion.path) != len(after.plans[0].insertion.path) or not np.allclose(
         before.plans[0].insertion.path, after.plans[0].insertion.path)
+
+
+def test_play_or_export_right_after_typing_uses_the_typed_value(app):
+    """Typed numbers are committed after a 0.5 s pause; a click that comes sooner must not overtake them."""
+    box = panel(app, InsertionPanel).hand_speed
+    box.handle.value = "0.02"  # as the browser's keystrokes arrive
+    deadline = time.monotonic() + 5
+    while not app.settler.pending(box) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    snapshot, solution = app.latest()  # what Play, Live and the exports use
+    assert snapshot.hand_speed == 0.02
+    assert solution.plans[0].trajectory.duration > 0  # and the solution was computed from it
+    assert app.settled() and app.latest()[0].hand_speed == 0.02
 
 
 @pytest.mark.parametrize("panel_kind, name, text", [
