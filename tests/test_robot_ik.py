@@ -9,6 +9,7 @@ import pytest
 
 import robots
 from robots import BasePose, assign_sides, front_loop, load_nao, reaching_sides
+from robots.ik.limits import JointLimits
 
 TOLERANCE = 1e-4  # [m] "reached" in the issue: 0.1 mm
 
@@ -159,6 +160,54 @@ def test_follow_moves_the_arm_continuously_into_and_past_the_edge_of_its_reach(n
     assert all(reached[:20])  # the first 3 cm are within reach
     assert not reached[-1] and errors[-1] > 0.1  # the last point is far outside it
     assert np.all(np.isfinite(errors))
+
+
+def test_a_follow_tick_does_not_swing_the_hand_away_from_a_reference_it_has_nearly_reached(nao):
+    # A joint stopped by its velocity limit in a tick used to be clipped alone, which bent the step that balanced
+    # the posture pull against the hand's position; the next iterate then swung the hand away. Recorded in 5_2
+    # trial 38 (seed 0), step 8's carry: a reference 2.9 mm away ended 7.3 mm away, tick after tick (the hand
+    # went 5 cm the wrong way at up to 0.5 m/s and shook the knot loose). Steps are now scaled as a whole.
+    nao.base_pose = BasePose(0.16107217923550485, -0.1683051816473776, -10.641191862520309)
+    try:
+        q = np.zeros(len(nao.joint_names))  # as recorded: head and legs at 0, hands half open
+        q[2:8] = (-0.45884213431349585, -0.314159, -0.8212293578872523, -0.3026157886213478, -0.06872503065554676,
+                  0.3)
+        q[8:14] = (0.36624109604393984, 0.314159, 0.6985774109070656, 0.8679772082376348, -0.07558843708107274,
+                   0.3)
+        target = np.array([0.09071654683872747, -0.01443949652961382, 0.5353418104293024])
+        start = float(np.linalg.norm(nao.hand_position("left", q) - target))
+        result = nao.follow_ik("left", target, q, 0.02)
+        assert start == pytest.approx(0.00285, abs=1e-5)
+        assert result.error < 0.001
+    finally:
+        nao.base_pose = BasePose(0.0, 0.0, 0.0)
+    # From random arm configurations toward a reference 1.6 mm away (0.08 m/s at 50 Hz) in any direction, a
+    # tick may give up a little of its gain to the posture pull, never centimetres (clipped: 5 of these 600
+    # ticks ended farther than they started, up to 2.5 mm).
+    rng = np.random.default_rng(0)
+    worse = []
+    for side in ("left", "right"):
+        for q in random_arm_configurations(nao, side, 300, {"left": 21, "right": 22}[side]):
+            hand = nao.hand_position(side, q)
+            direction = rng.normal(size=3)
+            target = hand + 0.0016 * direction / np.linalg.norm(direction)
+            result = nao.follow_ik(side, target, q, 0.02)
+            assert result.error == pytest.approx(np.linalg.norm(nao.hand_position(side, result.q) - target),
+                                                 abs=1e-12)
+            if result.error > 0.0016 + 0.00025:
+                worse.append(result.error)
+    assert not worse, f"{len(worse)} of 600 ticks ended over 0.25 mm farther away, up to {max(worse) * 1000:.1f} mm"
+
+
+def test_a_step_scaled_to_stay_inside_the_limits_keeps_its_direction():
+    limits = JointLimits(np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0]))
+    q = np.array([0.9, 0.0, -1.0])
+    # the first joint has 0.1 rad of room: the whole step is scaled to a quarter; the third is at its limit
+    # already (clamping holds it) and does not stop the others
+    assert limits.fraction_inside(q, np.array([0.4, 0.2, -0.3])) == pytest.approx(0.25)
+    assert limits.fraction_inside(q, np.array([-0.4, 0.2, 0.0])) == 1.0
+    assert limits.fraction_inside(q, np.zeros(3)) == 1.0
+    assert limits.fraction_inside(np.array([1.0, 0.0, 0.0]), np.array([0.5, 0.0, 0.0])) == 1.0
 
 
 def test_follow_at_the_solution_needs_no_iteration_and_checks_its_input(nao):

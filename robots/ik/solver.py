@@ -10,8 +10,10 @@ Each iteration reads the hand's placement and Jacobian from Pinocchio
    leaves of its error) or else the light :class:`~robots.ik.tasks.PostureTask`
    pull ``N z``;
 3. :class:`~robots.ik.limits.JointLimits`: a joint at a limit whose step points
-   outwards is locked and the step recomputed without it; every iterate is
-   clamped, so limits hold exactly.
+   outwards is locked and the step recomputed without it; a step that would
+   take another joint past its limit is scaled as a whole, so it keeps its
+   direction (in a control tick the limits are those the joints' velocities
+   reach); every iterate is clamped, so limits hold exactly.
 
 A cold start that fails is retried from fixed seeds spread over the joint
 ranges; an unreachable target returns the configuration that came closest,
@@ -217,7 +219,7 @@ class ArmSolver:
                 break
             if largest > _MAX_STEP:
                 step *= _MAX_STEP / largest
-            q = limits.clamp(q + step)
+            q = limits.clamp(q + limits.fraction_inside(q, step) * step)
         if reached is not None and error_norm > stop:
             # The pointing task drifted the hand off the target: keep the last reaching iterate.
             return reached[0], reached[1], iterations

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_AT_LIMIT = 1e-12  # [rad] closer than this to a limit is at it
+
 
 @dataclass(frozen=True)
 class JointLimits:
@@ -43,6 +45,22 @@ class JointLimits:
         """Joints (n,) [bool] at a limit (from :meth:`at_limits`) whose ``step`` [rad] points out of the range."""
         lower, upper = at_limits
         return (lower & (step < 0.0)) | (upper & (step > 0.0))
+
+    def fraction_inside(self, q: np.ndarray, step: np.ndarray) -> float:
+        """The largest fraction in [0, 1] of ``step`` (n,) [rad] that keeps ``q`` (n,) [rad] inside the limits.
+
+        A step scaled as a whole keeps its direction; clipping joint by joint would not. With the box of a
+        control tick's velocity limits that matters: the step balances the posture pull against the hand's
+        position, and a clipped joint loses its share of that, so the next iterate swings the hand away.
+        """
+        # plain floats: called once per IK iteration, on five joints, where numpy's per-call cost dominates
+        fraction = 1.0
+        for angle, delta, low, high in zip(q.tolist(), step.tolist(), self.lower.tolist(), self.upper.tolist()):
+            room = high - angle if delta > 0.0 else low - angle  # signed, the way the joint steps
+            # a joint already at its limit (within rounding) does not stop the others: clamping holds it there
+            if delta != 0.0 and abs(room) > _AT_LIMIT:
+                fraction = min(fraction, room / delta)
+        return max(0.0, fraction)
 
     def around(self, q: np.ndarray, reach: np.ndarray) -> JointLimits:
         """These limits narrowed to ``q`` +- ``reach`` (n,) [rad], e.g. as far as velocity limits allow in a tick."""
