@@ -108,9 +108,10 @@ def test_the_knot_ties_tight_and_certain(robot, knot):
     angles, times = np.array(result.scene.joints), np.array(result.scene.times)
     speeds = np.abs(np.diff(angles, axis=0)) / np.diff(times)[:, None]
     assert np.all(speeds <= robot.velocity_limits * (1 + 1e-9)), np.unravel_index(np.argmax(speeds), speeds.shape)
-    # ... so where a reference runs along the edge of the reach (steps 7-9) the hand lags it for a while:
-    # measured 14.6 mm at most on the trefoil (it was under 5 mm when the IK could jump branches between ticks).
-    assert result.max_ik_error < 0.02
+    # ... and the hands keep up with their references: 5.0-5.1 mm at most in these three runs (where a reference
+    # runs along the edge of the reach). It was 14.6 mm on the trefoil while a joint at its velocity limit was
+    # clipped alone in a tick, which swung the hand away from its reference.
+    assert result.max_ik_error < 0.01
 
 
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie yet: after its first pass (a 5_2) R0 sticks out too "
@@ -177,14 +178,16 @@ def test_a_forced_loose_knot_recovers_by_tightening_again(robot):
     tightenings = [s.condition for s in result.steps if s.action == "tighten"]
     assert tightenings == [Condition.LOOSE, Condition.TIGHT]
     assert result.success, _why(result)
-    # the right hand took Rf again nearer the knot; while its hand was open the helper pinched the cord where
-    # the hand had held it (so the tail did not drop), and let go once the hand held it again
+    # the right hand took Rf again nearer the knot or, where nothing nearer came within its reach, at its old place
+    # (here, since the arms' IK scales its steps as a whole); while its hand was open the helper pinched the cord
+    # where the hand had held it (so the tail did not drop), and let go once the hand held it again
     loose = next(s for s in result.steps if s.condition is Condition.LOOSE)
     regrip = next(s for s in result.steps if s.action == "regrip" and s.arm == "right")
     before = [g for g in result.grasps if g.side == "right" and g.time <= loose.end][-1]
     after = [g for g in result.grasps if g.side == "right" and g.time > loose.end]
     assert regrip.condition is Condition.REACHED_CLOSED and len(after) == 1
-    assert after[0].vertex < before.vertex and after[0].time == pytest.approx(regrip.end)
+    assert after[0].time == pytest.approx(regrip.end)
+    assert after[0].vertex < before.vertex or (after[0].vertex == before.vertex and "nothing nearer" in regrip.detail)
     pinch = [e for e in result.fixture_events if e.time >= loose.end][:2]
     assert [e.vertices for e in pinch] == [(before.vertex,), ()] and pinch[0].center is not None
     assert pinch[1].time == pytest.approx(regrip.end, abs=1e-3)  # step times are kept to 4 decimals
