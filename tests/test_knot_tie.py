@@ -185,9 +185,11 @@ def test_a_forced_loose_knot_recovers_by_tightening_again(robot):
     regrip = next(s for s in result.steps if s.action == "regrip" and s.arm == "right")
     before = [g for g in result.grasps if g.side == "right" and g.time <= loose.end][-1]
     after = [g for g in result.grasps if g.side == "right" and g.time > loose.end]
-    assert regrip.condition is Condition.REACHED_CLOSED and len(after) == 1
-    assert after[0].time == pytest.approx(regrip.end)
-    assert after[0].vertex < before.vertex or (after[0].vertex == before.vertex and "nothing nearer" in regrip.detail)
+    assert len(after) == 1 and after[0].time == pytest.approx(regrip.end)
+    if regrip.condition is Condition.REACHED_CLOSED:
+        assert after[0].vertex < before.vertex
+    else:
+        assert regrip.condition is Condition.GRASP_KEPT and after[0].vertex == before.vertex
     pinch = [e for e in result.fixture_events if e.time >= loose.end][:2]
     assert [e.vertices for e in pinch] == [(before.vertex,), ()] and pinch[0].center is not None
     assert pinch[1].time == pytest.approx(regrip.end, abs=1e-3)  # step times are kept to 4 decimals

@@ -1199,8 +1199,8 @@ class Regrip(Action):
     there (:class:`Stall` with ``patience`` [s]), and closes on whichever
     comes within the grasp tolerance; then the helper lets go. When no
     candidate works the hand takes its old place again, which the pinch kept
-    where it was (SUCCESS, "kept its grasp"); when no candidate is in reach
-    at all the hand keeps what it holds (SUCCESS at once).
+    where it was; when no candidate is in reach at all the hand keeps what it
+    holds at once (both SUCCESS with :attr:`Condition.GRASP_KEPT`).
     """
 
     action = "regrip"
@@ -1246,7 +1246,7 @@ class Regrip(Action):
         if self.side is None:
             return self.finish(Status.FAILURE, Condition.ROPE_DROPPED)
         if not self.candidates:
-            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, "kept the grasp: nothing nearer in reach")
+            return self.finish(Status.SUCCESS, Condition.GRASP_KEPT)
         world = self.scene.world
         goal = self.candidates[0]
         target = world.rope()[goal]
@@ -1254,8 +1254,9 @@ class Regrip(Action):
         if gap <= 0.8 * world.spec.grasp_tolerance:
             world.grasp(self.side, goal)
             world.clamp([], f"lets go of {self.end}: the {self.side} hand holds it again")
-            detail = "kept its grasp: nothing nearer came within reach" if goal == self.held else f"vertex {goal}"
-            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, detail)
+            if goal == self.held:
+                return self.finish(Status.SUCCESS, Condition.GRASP_KEPT, "the nearer places were out of reach")
+            return self.finish(Status.SUCCESS, Condition.REACHED_CLOSED, f"vertex {goal}")
         self.scene.refs[self.side] = target
         if self.stall.update(gap, self.dt):
             if len(self.candidates) == 1:

@@ -29,6 +29,7 @@ class Condition(enum.StrEnum):
     NO_LOOP = "no_loop"  # no target loop could be found
     CROSSING_HELD = "crossing_held"  # fixture: clamped the rope's crossing
     HOLD_KEPT = "hold_kept"  # fixture: a further pass keeps the hold
+    GRASP_KEPT = "grasp_kept"  # regrip: nothing nearer the knot came within reach, the hand holds its old place
     TIGHT = "tight"  # step 10: the knot is tight
     LOOSE = "loose"  # step 10: the ends are out as far as the arms reach and the knot is still loose
     TIMEOUT = "timeout"
@@ -49,6 +50,7 @@ CONDITION_TEXT: dict[Condition, str] = {
     Condition.NO_LOOP: "no target loop",
     Condition.CROSSING_HELD: "crossing held",
     Condition.HOLD_KEPT: "hold kept",
+    Condition.GRASP_KEPT: "nothing nearer in reach, grasp kept",
     Condition.TIGHT: "knot tight",
     Condition.LOOSE: "knot still loose",
     Condition.TIMEOUT: "timeout",
