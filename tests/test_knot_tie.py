@@ -305,6 +305,8 @@ def test_three_trials_give_the_same_rows_on_the_process_pool_and_in_process(tmp_
         assert set(r) >= {"knot", "trial", "seed", "success", "identified", "certainty", "sim_s", "failed_step",
                           "reason"}
     assert len({json.dumps(r["layout"], sort_keys=True) for r in rows["local"]}) == 3  # three different layouts
+    for r in rows["local"]:  # when the rope came closest to itself, and in which step (to trace a low minimum)
+        assert 0.0 < r["min_self_distance_time_s"] <= r["sim_s"] and r["min_self_distance_step"][:1] in {"", *"12345"}
 
 
 @pytest.mark.parametrize("args, problem", [

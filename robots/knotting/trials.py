@@ -144,6 +144,8 @@ def run_trial(task: TrialTask) -> dict:
         "fallbacks": ";".join(f"{f.kind.value}@{f.step}" for f in result.fallbacks),
         "min_self_distance_m": round(float(c.self_distance), 6),
         "min_self_distance_diameters": round(float(c.self_distance / result.rope_diameter), 4),
+        "min_self_distance_time_s": round(float(c.self_distance_time), 4),
+        "min_self_distance_step": c.self_distance_step,
         "max_edge_stretch": round(float(result.max_stretch), 4),
         "layout": layout.describe(),
     }
