@@ -155,7 +155,9 @@ _R0_HIGHER = ((0.0, 0.0, -0.02), (0.0, 0.0, 0.02))  # left (Rf) hold 2 cm lower,
 
 RECIPES: dict[str, Recipe] = {
     "0_1": Recipe("0_1", (1, 2, 3, 4, 5)),
-    "3_1": Recipe("3_1", (1, 2, 3, 4, 5, 6, 7, 8, 9, 10)),
+    # on the 1 ms step the cord's strands sit shallower in each other and slide more readily: with a 4 cm draw a
+    # trefoil came apart while being pulled tight in 4 of 40 randomised trials; a 10 cm tail holds
+    "3_1": Recipe("3_1", (1, 2, 3, 4, 5, 6, 7, 8, 9, 10), tuning=Tuning(draw=0.1)),
     # two turns take up rope in the legs' twists: on a short cord a 4 cm draw left R0 one or two vertices past the
     # knot, and the loose knot slid off that end when the fixture let go for tightening; a 10 cm draw leaves a tail
     "4_1": Recipe("4_1", (1, 2, 3, 4, 5, 6, 6, 7, 8, 9, 10), tuning=Tuning(draw=0.1)),

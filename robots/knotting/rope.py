@@ -109,7 +109,10 @@ class WorldSpec:
     """Everything of the world that is not the cord (geometry of the table, ring and hands; the solver).
 
     Attributes:
-        timestep: Physics step [s].
+        timestep: Physics step [s]. 1 ms: MuJoCo gives the cord's contacts with itself no margin, so they act
+            only once its capsules overlap; with a 2 ms step (contact time constant 4 ms) a strand loaded
+            with about 2 N sat about 1.5 mm deep in another and loaded contacts could slam 2 mm deep in one
+            step (self-distance down to 0.45 d); at 1 ms the same runs stay at or above about 0.87 d.
         gravity: Gravitational acceleration along -z [m/s^2].
         air_density: Density of the medium [kg/m^3] (air at 20 C).
         air_viscosity: Dynamic viscosity of the medium [Pa s] (air at 20 C).
@@ -140,7 +143,7 @@ class WorldSpec:
         tolerance: Constraint-solver tolerance [-].
     """
 
-    timestep: float = 0.002
+    timestep: float = 0.001
     gravity: float = GRAVITY
     air_density: float = 1.2
     air_viscosity: float = 1.8e-5
