@@ -256,3 +256,40 @@ def test_a_retry_waits_for_the_loop_to_come_to_rest_before_it_plans_again():
     insertion.settle = None
     insertion.start()
     assert not insertion.settling and replans == ["right"]  # without settle: planned at once
+
+
+def test_a_second_pass_has_the_fixture_pinch_the_loop_s_rim_where_the_end_goes_round_and_let_it_go_after():
+    """7_3's second pass: R0 goes round the rim of a loop it is already through; a free rim is dragged along."""
+    from robots import load_nao
+    from robots.knotting.actions import PinchRim
+    from robots.knotting.events import Condition, EventLog
+    from robots.knotting.scene import KnotScene
+
+    scene = KnotScene.create(robot=load_nao())
+    log = EventLog.empty()
+    world = scene.world
+    crossing = [5, 6, 7, 20, 21, 22]
+    scene.loop_pair = (6, 21)
+    world.clamp(crossing, "crossing")
+    rope = world.rope()
+    centroid = rope[6:22].mean(axis=0)
+    inner = np.arange(8, 20)
+    direction = rope[12] - centroid
+    direction /= np.linalg.norm(direction)
+    farthest = int(inner[np.argmax((rope[inner] - centroid) @ direction)])
+    pinched: list[int] = []
+
+    def run(let_go=False, rim=lambda s: direction):
+        action = PinchRim("pinch", scene, "7", "fixture", log, rim=rim, pinched=pinched, let_go=let_go)
+        action.tick_once()
+        assert action.status == Status.SUCCESS
+        return log.steps[-1]
+
+    assert run().condition is Condition.RIM_HELD
+    assert pinched == [farthest] and world.clamped == sorted(crossing + [farthest])
+    assert world.fixture_events[-1].vertices == tuple(sorted(crossing + [farthest]))
+    assert run().condition is Condition.HOLD_KEPT and world.clamped == sorted(crossing + [farthest])  # a retry
+    assert run(let_go=True).condition is Condition.OPENED
+    assert world.clamped == crossing and pinched == []  # the crossing stays held
+    assert world.fixture_events[-1].reason == "rim let go"
+    assert run(rim=lambda s: None).condition is Condition.HOLD_KEPT and world.clamped == crossing  # no plan

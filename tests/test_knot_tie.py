@@ -114,9 +114,9 @@ def test_the_knot_ties_tight_and_certain(robot, knot):
     assert result.max_ik_error < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="7_3 does not tie yet: after its first pass (a 5_2) R0 sticks out too "
-                                       "little past the rope loop to go round its rim and through again (the rope "
-                                       "comes out 0_1, 4_1 or 5_2)")
+@pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: the second pass round the "
+                                       "rope loop's rim misses the loop, then comes out 0_1, and the pass that "
+                                       "goes through leaves the first pass's 5_2")
 def test_7_3_ties(robot):
     result = tie("7_3", robot=robot)
     assert result.success, _why(result)

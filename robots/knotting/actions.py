@@ -743,8 +743,8 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     four ways round the rim (along the loop plane's two axes, both senses) the
     rope is continued from the end held now round the rim (``rim`` [m] outside
     the loop's largest radius) to the start point ``approach`` [m] off the loop,
-    through it and far away; the first that random closures type as ``knot``
-    is the plan.
+    through it at :func:`pass_point` (where the insertion aims) and far away;
+    the first that random closures type as ``knot`` is the plan.
     """
     from .identify import identify_open
 
@@ -753,6 +753,7 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
         return None
     rope, loop, plane = current
     c, n = plane.centroid, plane.normal
+    through = pass_point(loop, hand_room(scene))  # where the insertion aims, as in plan_pass
     radius = float(np.max(np.linalg.norm(loop.vertices - c, axis=1))) + rim
     index = scene.end_index(end)
     x = rope[index]
@@ -764,7 +765,7 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
         h = float((x - c) @ d)
         for u in (plane.axis1, -plane.axis1, plane.axis2, -plane.axis2):
             route = [c + radius * u + approach * d] + ([c + radius * u + h * d] if h < 0 else [])
-            way = [c - 0.6 * d, c - approach * d, c + approach * d, *route]
+            way = [through - 0.6 * d, through - approach * d, through + approach * d, *route]
             curve = np.vstack([np.array(way), body, other_end + 0.6 * up])
             found = identify_open(curve, tries=closures, seed=1)
             if found.name == knot:
@@ -822,6 +823,49 @@ class HoldCrossing(Action):
                 reason = "crossing and twists"
         world.clamp(sorted(held), reason)
         return self.finish(Status.SUCCESS, Condition.CROSSING_HELD, f"crossing {i}-{j}, {len(held)} vertices")
+
+
+class PinchRim(Action):
+    """Fixture, for a second pass round the rope loop's rim (7_3): also pinch the rim where the end goes round it.
+
+    The end goes out past the rim, round it and back through the loop; the
+    strand it drags is already through the loop, so a free rim is carried
+    along with it and the loop folds up instead of being wrapped. The helper
+    holding the crossing also pinches the loop vertex farthest out on the
+    plan's side (``rim(scene)``, a unit direction in the loop's plane) while
+    the pass goes on; with ``let_go`` it lets that vertex go again (the
+    crossing stays held). ``pinched`` is shared by the pinching and the
+    letting-go action.
+    """
+
+    action = "fixture"
+
+    def __init__(self, name, scene, step, arm, log, rim: Callable[[KnotScene], np.ndarray | None],
+                 pinched: list[int], let_go: bool = False, **kw) -> None:
+        super().__init__(name, scene, step, arm, log, **kw)
+        self.rim, self.pinched, self.let_go = rim, pinched, let_go
+
+    def run(self) -> Status:
+        world = self.scene.world
+        if self.let_go:
+            if self.pinched:
+                world.clamp([v for v in world.clamped if v not in self.pinched], "rim let go")
+                self.pinched.clear()
+            return self.finish(Status.SUCCESS, Condition.OPENED)
+        if self.pinched:  # a retried pass: the pinch is still in place
+            return self.finish(Status.SUCCESS, Condition.HOLD_KEPT)
+        direction = self.rim(self.scene)
+        pair = self.scene.loop_pair
+        if direction is None or pair is None:
+            return self.finish(Status.SUCCESS, Condition.HOLD_KEPT, "no rim planned")
+        i, j = pair
+        rope = world.rope()
+        inner = np.arange(i + 2, j - 1)  # clear of the pinched crossing
+        centroid = rope[i:j + 1].mean(axis=0)
+        v = int(inner[int(np.argmax((rope[inner] - centroid) @ direction))])
+        self.pinched[:] = [v]
+        world.clamp(sorted(set(world.clamped) | {v}), "crossing and the loop's rim")
+        return self.finish(Status.SUCCESS, Condition.RIM_HELD, f"vertex {v}")
 
 
 class Insertion(Action):

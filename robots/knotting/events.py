@@ -29,6 +29,7 @@ class Condition(enum.StrEnum):
     NO_LOOP = "no_loop"  # no target loop could be found
     CROSSING_HELD = "crossing_held"  # fixture: clamped the rope's crossing
     HOLD_KEPT = "hold_kept"  # fixture: a further pass keeps the hold
+    RIM_HELD = "rim_held"  # fixture: also pinched the rope loop's rim where a second pass goes round it
     GRASP_KEPT = "grasp_kept"  # regrip: nothing nearer the knot came within reach, the hand holds its old place
     TIGHT = "tight"  # step 10: the knot is tight
     LOOSE = "loose"  # step 10: the ends are out as far as the arms reach and the knot is still loose
@@ -50,6 +51,7 @@ CONDITION_TEXT: dict[Condition, str] = {
     Condition.NO_LOOP: "no target loop",
     Condition.CROSSING_HELD: "crossing held",
     Condition.HOLD_KEPT: "hold kept",
+    Condition.RIM_HELD: "loop's rim held",
     Condition.GRASP_KEPT: "nothing nearer in reach, grasp kept",
     Condition.TIGHT: "knot tight",
     Condition.LOOSE: "knot still loose",

@@ -67,6 +67,7 @@ from .actions import (
     Grasp,
     HoldCrossing,
     Insertion,
+    PinchRim,
     Recover,
     Regrip,
     Release,
@@ -325,7 +326,15 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 children.append(FaceLoop(f"{name} face the loop", scene, "7", "base", log, entry=face_entry,
                                          side=holder_of("R0", "right"), approach=approach,
                                          enabled=lambda: turn_base))
-            children.append(insertion_with_retry(name, insert))
+            if again:
+                pinched: list[int] = []
+                children += [PinchRim(f"{name} fixture pinches the rim", scene, "7", "fixture", log, rim=rim_of,
+                                      pinched=pinched),
+                             insertion_with_retry(name, insert),
+                             PinchRim(f"{name} fixture lets the rim go", scene, "7", "fixture", log, rim=rim_of,
+                                      pinched=pinched, let_go=True)]
+            else:
+                children.append(insertion_with_retry(name, insert))
             steps.append(_sequence(f"{name} pass R0", *children))
         elif step == 8:
             drop_plan: dict = {}
