@@ -258,7 +258,7 @@ def test_a_retry_waits_for_the_loop_to_come_to_rest_before_it_plans_again():
     assert not insertion.settling and replans == ["right"]  # without settle: planned at once
 
 
-def test_a_second_pass_has_the_fixture_pinch_the_loop_s_rim_where_the_end_goes_round_and_let_it_go_after():
+def test_a_second_pass_has_the_fixture_also_pinch_the_loop_s_rim_where_the_end_goes_round():
     """7_3's second pass: R0 goes round the rim of a loop it is already through; a free rim is dragged along."""
     from robots import load_nao
     from robots.knotting.actions import PinchRim
@@ -277,19 +277,16 @@ def test_a_second_pass_has_the_fixture_pinch_the_loop_s_rim_where_the_end_goes_r
     direction = rope[12] - centroid
     direction /= np.linalg.norm(direction)
     farthest = int(inner[np.argmax((rope[inner] - centroid) @ direction)])
-    pinched: list[int] = []
 
-    def run(let_go=False, rim=lambda s: direction):
-        action = PinchRim("pinch", scene, "7", "fixture", log, rim=rim, pinched=pinched, let_go=let_go)
+    def pinch(rim):
+        action = PinchRim("pinch", scene, "7", "fixture", log, rim=rim)
         action.tick_once()
         assert action.status == Status.SUCCESS
         return log.steps[-1]
 
-    assert run().condition is Condition.RIM_HELD
-    assert pinched == [farthest] and world.clamped == sorted(crossing + [farthest])
-    assert world.fixture_events[-1].vertices == tuple(sorted(crossing + [farthest]))
-    assert run().condition is Condition.HOLD_KEPT and world.clamped == sorted(crossing + [farthest])  # a retry
-    assert run(let_go=True).condition is Condition.OPENED
-    assert world.clamped == crossing and pinched == []  # the crossing stays held
-    assert world.fixture_events[-1].reason == "rim let go"
-    assert run(rim=lambda s: None).condition is Condition.HOLD_KEPT and world.clamped == crossing  # no plan
+    assert pinch(lambda s: None).condition is Condition.HOLD_KEPT and world.clamped == crossing  # no plan
+    record = pinch(lambda s: direction)
+    assert record.condition is Condition.RIM_HELD and record.detail == f"vertex {farthest}"
+    assert world.clamped == sorted(crossing + [farthest])  # the crossing stays held
+    event = world.fixture_events[-1]
+    assert event.vertices == tuple(sorted(crossing + [farthest])) and event.reason == "crossing and the loop's rim"

@@ -114,9 +114,9 @@ def test_the_knot_ties_tight_and_certain(robot, knot):
     assert result.max_ik_error < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: the second pass round the "
-                                       "rope loop's rim misses the loop, then comes out 0_1, and the pass that "
-                                       "goes through leaves the first pass's 5_2")
+@pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: its second pass round the "
+                                       "pinched rim of the rope loop misses the loop, then makes 0_1 and 5_2 "
+                                       "instead of 7_3 (it ties some of the randomised layouts: README)")
 def test_7_3_ties(robot):
     result = tie("7_3", robot=robot)
     assert result.success, _why(result)

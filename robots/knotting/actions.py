@@ -740,11 +740,12 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     """A second pass (7_3): which side of the loop's rim and which way through make ``knot``, or None.
 
     The same look-ahead as :func:`plan_pass`: for each entry side and each of
-    four ways round the rim (along the loop plane's two axes, both senses) the
-    rope is continued from the end held now round the rim (``rim`` [m] outside
-    the loop's largest radius) to the start point ``approach`` [m] off the loop,
-    through it at :func:`pass_point` (where the insertion aims) and far away;
-    the first that random closures type as ``knot`` is the plan.
+    eight ways round the rim (along the loop plane's two axes, both senses, then
+    the diagonals between them) the rope is continued from the end held now
+    round the rim (``rim`` [m] outside the loop's largest radius) to the start
+    point ``approach`` [m] off the loop, through it at :func:`pass_point`
+    (where the insertion aims) and far away; the first that random closures
+    type as ``knot`` is the plan.
     """
     from .identify import identify_open
 
@@ -760,10 +761,12 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     body = rope if index == 0 else rope[::-1]  # the moving end first
     up = np.array([0.0, 0.0, 1.0])
     other_end = body[-1]
+    diagonals = [(a * plane.axis1 + b * plane.axis2) / math.sqrt(2) for a in (1, -1) for b in (1, -1)]
+    rim_directions = [plane.axis1, -plane.axis1, plane.axis2, -plane.axis2, *diagonals]
     for sign in (1.0, -1.0):
         d = sign * n
         h = float((x - c) @ d)
-        for u in (plane.axis1, -plane.axis1, plane.axis2, -plane.axis2):
+        for u in rim_directions:
             route = [c + radius * u + approach * d] + ([c + radius * u + h * d] if h < 0 else [])
             way = [through - 0.6 * d, through - approach * d, through + approach * d, *route]
             curve = np.vstack([np.array(way), body, other_end + 0.6 * up])
@@ -830,30 +833,21 @@ class PinchRim(Action):
 
     The end goes out past the rim, round it and back through the loop; the
     strand it drags is already through the loop, so a free rim is carried
-    along with it and the loop folds up instead of being wrapped. The helper
-    holding the crossing also pinches the loop vertex farthest out on the
-    plan's side (``rim(scene)``, a unit direction in the loop's plane) while
-    the pass goes on; with ``let_go`` it lets that vertex go again (the
-    crossing stays held). ``pinched`` is shared by the pinching and the
-    letting-go action.
+    along with it and the loop folds up instead of being wrapped, and once
+    wrapped a free rim slips out of the wrap. The helper holding the crossing
+    also pinches the loop vertex farthest out on the plan's side
+    (``rim(scene)``, a unit direction in the loop's plane); the pinch stays
+    until the fixture lets go for tightening (step 10).
     """
 
     action = "fixture"
 
-    def __init__(self, name, scene, step, arm, log, rim: Callable[[KnotScene], np.ndarray | None],
-                 pinched: list[int], let_go: bool = False, **kw) -> None:
+    def __init__(self, name, scene, step, arm, log, rim: Callable[[KnotScene], np.ndarray | None], **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.rim, self.pinched, self.let_go = rim, pinched, let_go
+        self.rim = rim
 
     def run(self) -> Status:
         world = self.scene.world
-        if self.let_go:
-            if self.pinched:
-                world.clamp([v for v in world.clamped if v not in self.pinched], "rim let go")
-                self.pinched.clear()
-            return self.finish(Status.SUCCESS, Condition.OPENED)
-        if self.pinched:  # a retried pass: the pinch is still in place
-            return self.finish(Status.SUCCESS, Condition.HOLD_KEPT)
         direction = self.rim(self.scene)
         pair = self.scene.loop_pair
         if direction is None or pair is None:
@@ -863,7 +857,6 @@ class PinchRim(Action):
         inner = np.arange(i + 2, j - 1)  # clear of the pinched crossing
         centroid = rope[i:j + 1].mean(axis=0)
         v = int(inner[int(np.argmax((rope[inner] - centroid) @ direction))])
-        self.pinched[:] = [v]
         world.clamp(sorted(set(world.clamped) | {v}), "crossing and the loop's rim")
         return self.finish(Status.SUCCESS, Condition.RIM_HELD, f"vertex {v}")
 

@@ -164,7 +164,8 @@ RECIPES: dict[str, Recipe] = {
     # three turns take up rope in the legs' twists: R0's hand holds 4 cm higher than Rf's, so R0's leg keeps the
     # length to reach the rope's loop
     "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10), layout=(("hold_shift", _R0_HIGHER),)),
-    # the second pass goes round the (pinched) rim 3 cm out: it tied 3 of randomised trials 0-7 (1.5 cm: 1, 4.5 cm: 2)
+    # the second pass goes round the (pinched) rim 3 cm out: with the pinch let go after the pass, that tied 3 of
+    # randomised trials 0-7, against 1 at 1.5 cm and 2 at 4.5 cm
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
                   layout=(("hold_shift", _R0_HIGHER),), tuning=Tuning(rim_again=0.03)),
 }

@@ -290,9 +290,12 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 return p.knot
 
             def replan(scene, side, memo=plan, again=again, target=target):
-                """After a retrace the rope is not as it was planned on: plan again from where the hand is."""
+                """After a retrace the rope is not as it was planned on: plan again from where the hand is (a
+                second pass keeps its plan, and its check, when no way round the rim types as the knot now)."""
                 if again:
-                    memo.pop("around", None)
+                    fresh = plan_around(scene, target, "R0", tune.rope_approach_again, tune.rim_again)
+                    if fresh is not None:
+                        memo["around"] = fresh
                     return
                 p = plan_pass(scene, target, [[scene.hand(side)]], 0.0, tune.rope_approach)
                 if p is not None:
@@ -327,14 +330,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                                          side=holder_of("R0", "right"), approach=approach,
                                          enabled=lambda: turn_base))
             if again:
-                pinched: list[int] = []
-                children += [PinchRim(f"{name} fixture pinches the rim", scene, "7", "fixture", log, rim=rim_of,
-                                      pinched=pinched),
-                             insertion_with_retry(name, insert),
-                             PinchRim(f"{name} fixture lets the rim go", scene, "7", "fixture", log, rim=rim_of,
-                                      pinched=pinched, let_go=True)]
-            else:
-                children.append(insertion_with_retry(name, insert))
+                children.append(PinchRim(f"{name} fixture pinches the rim", scene, "7", "fixture", log, rim=rim_of))
+            children.append(insertion_with_retry(name, insert))
             steps.append(_sequence(f"{name} pass R0", *children))
         elif step == 8:
             drop_plan: dict = {}
