@@ -849,14 +849,13 @@ class PinchRim(Action):
     def run(self) -> Status:
         world = self.scene.world
         direction = self.rim(self.scene)
-        pair = self.scene.loop_pair
-        if direction is None or pair is None:
+        current = _current_rope_loop(self.scene)
+        if direction is None or current is None:
             return self.finish(Status.SUCCESS, Condition.HOLD_KEPT, "no rim planned")
-        i, j = pair
-        rope = world.rope()
+        rope, _, plane = current
+        i, j = self.scene.loop_pair
         inner = np.arange(i + 2, j - 1)  # clear of the pinched crossing
-        centroid = rope[i:j + 1].mean(axis=0)
-        v = int(inner[int(np.argmax((rope[inner] - centroid) @ direction))])
+        v = int(inner[int(np.argmax((rope[inner] - plane.centroid) @ direction))])
         world.clamp(sorted(set(world.clamped) | {v}), "crossing and the loop's rim")
         return self.finish(Status.SUCCESS, Condition.RIM_HELD, f"vertex {v}")
 

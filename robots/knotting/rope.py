@@ -112,8 +112,8 @@ class WorldSpec:
         timestep: Physics step [s]. 1 ms: MuJoCo gives the cord's contacts with itself no margin, so they act
             only once its capsules overlap; with a 2 ms step (contact time constant 4 ms) a strand loaded
             with about 2 N sat about 1.5 mm deep in another and loaded contacts could slam 2 mm deep in one
-            step (self-distance down to 0.45 d in randomised trials); at 1 ms 4 of 800 such runs dip below 0.9 d
-            (the README's trials table).
+            step (self-distance down to 0.45 d in randomised trials); at 1 ms 3 of the 480 randomised runs of
+            3_1, 4_1 and 5_2 dip below 0.9 d (the README's trials table).
         gravity: Gravitational acceleration along -z [m/s^2].
         air_density: Density of the medium [kg/m^3] (air at 20 C).
         air_viscosity: Dynamic viscosity of the medium [Pa s] (air at 20 C).

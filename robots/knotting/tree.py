@@ -262,9 +262,12 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 p = planned(scene, "face")
                 return None if p is None else p.entry
 
-            def around(scene, memo=plan, target=target):
+            def plan_round(scene, target=target):
+                return plan_around(scene, target, "R0", tune.rope_approach_again, tune.rim_again)
+
+            def around(scene, memo=plan, plan_round=plan_round):
                 if "around" not in memo:
-                    memo["around"] = plan_around(scene, target, "R0", tune.rope_approach_again, tune.rim_again)
+                    memo["around"] = plan_round(scene)
                 return memo["around"]
 
             def entry_of(scene, again=again, planned=planned, around=around):
@@ -289,11 +292,11 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                     return "0_1" if p.knot != "0_1" else "3_1"
                 return p.knot
 
-            def replan(scene, side, memo=plan, again=again, target=target):
+            def replan(scene, side, memo=plan, again=again, target=target, plan_round=plan_round):
                 """After a retrace the rope is not as it was planned on: plan again from where the hand is (a
                 second pass keeps its plan, and its check, when no way round the rim types as the knot now)."""
                 if again:
-                    fresh = plan_around(scene, target, "R0", tune.rope_approach_again, tune.rim_again)
+                    fresh = plan_round(scene)
                     if fresh is not None:
                         memo["around"] = fresh
                     return
