@@ -1,4 +1,10 @@
-"""Fixtures shared by the real-browser tests: one ``knotfield serve`` and one chromium per session."""
+"""Fixtures shared by the real-browser tests: one ``knotfield serve`` and one chromium per session.
+
+The suite runs on two pytest-xdist workers (the README's test command). Every
+test that uses the session's chromium or server is in one xdist group, so they
+run on one worker and share them; the rest (the MuJoCo runs, mostly) are
+spread over both.
+"""
 
 from __future__ import annotations
 
@@ -57,6 +63,12 @@ class Served:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout=10)
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        if {"browser", "url"} & set(item.fixturenames):
+            item.add_marker(pytest.mark.xdist_group("browser"))
 
 
 @pytest.fixture(scope="session")

@@ -260,7 +260,7 @@ def field_line_pixels(page) -> int:
     return int(((spread > 25) & (image[..., 2] >= image[..., 0])).sum())
 
 
-def settled_field_line_pixels(page, timeout: float = 40.0) -> int:
+def settled_field_line_pixels(page, timeout: float = 90.0) -> int:
     """:func:`field_line_pixels` once software WebGL has drawn the scene: over 1000, and two screenshots a
     second apart within 5 % of each other (a page still drawing gives a growing count)."""
     deadline = time.monotonic() + timeout

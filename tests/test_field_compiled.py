@@ -37,7 +37,10 @@ def references(monkeypatch):
 
 
 def test_the_kernels_are_compiled_by_default():
-    assert field.compiled_kernels_ready()
+    """In a fresh interpreter (in this one, an earlier test may have started a background compile)."""
+    check = "import field; print(field.compiled_kernels_ready())"
+    done = subprocess.run([sys.executable, "-c", check], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.stdout.strip() == "True", done.stderr
 
 
 @pytest.mark.parametrize("preset", PRESETS)
