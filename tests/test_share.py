@@ -233,9 +233,10 @@ def near(mask: np.ndarray, pixels: np.ndarray, radius: int = 3) -> np.ndarray:
 def canvas_shot(page) -> np.ndarray:
     import imageio.v3 as iio
 
-    canvases = page.locator("canvas")
-    biggest = max(range(canvases.count()), key=lambda i: (canvases.nth(i).bounding_box() or {"width": 0})["width"])
-    return iio.imread(canvases.nth(biggest).screenshot(), extension=".png")[..., :3]
+    boxes = [box for box in (c.bounding_box() for c in page.locator("canvas").all()) if box]
+    # a clip of the page, not the element's own screenshot: that waits for the canvas to be "stable" over two
+    # animation frames, which a starved software-WebGL page playing a recording may not give within its timeout
+    return iio.imread(page.screenshot(clip=max(boxes, key=lambda box: box["width"])), extension=".png")[..., :3]
 
 
 @in_browser
