@@ -229,6 +229,17 @@ def test_a_retrace_backs_straight_off_a_loop_it_did_not_go_through_and_else_goes
     np.testing.assert_allclose(back[0], path[-1])
     np.testing.assert_allclose(back[-1], path[0])
 
+    # the hand that made the attempt retraces, and the records say so (7_3's second pass: built for the right
+    # arm, made by the left after the hand-over); the retrace's record named the right arm before
+    insertion.side = "left"
+    scene.world.set_hand("left", far_side, 0.0)
+    insertion.failed_path = path
+    retrace = Retrace("retrace", scene, "7", "right", log, insertion)
+    retrace.initialise()
+    assert retrace.side == "left" and scene.active.arm == "left"
+    retrace.points = [scene.hand("left")]  # already there: it finishes this tick
+    assert retrace.run() == Status.SUCCESS and log.steps[-1].arm == "left"
+
 
 def test_a_retry_waits_for_the_loop_to_come_to_rest_before_it_plans_again():
     from field import Loop

@@ -1192,7 +1192,7 @@ class Retrace(Action):
     def start(self) -> None:
         path = self.insertion.failed_path
         self.insertion.failed_path = None
-        self.side = self.insertion.side
+        self.side = self.arm = self.insertion.side  # the hand that made the attempt (its record says so too)
         self.points = [] if path is None else self.way_back(path)
         self.insertion.retraced = bool(self.points)
         self.stall = Stall(0.3, 5e-4)
