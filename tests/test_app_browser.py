@@ -49,7 +49,10 @@ def open_page(browser, url, width: int = 800, height: int = 600, draw: bool = Tr
 
 @pytest.fixture
 def page(browser, url):
-    page = open_page(browser, url)
+    """A page for the GUI tests: it draws until the app is loaded, then acts as a background tab (its GUI stays
+    live; software WebGL drawing an 800x600 scene it never looks at cost the suite about a sixth of this module's
+    time). The drawn scene is checked where it matters: the reconnect test here, the timeline and share tests."""
+    page = open_page(browser, url, draw=False)
     yield page
     page.context.close()
 
@@ -201,7 +204,7 @@ def test_play_turns_into_stop_and_reports_next_to_it(page):
         assert eventually(lambda: readout(page) != before, 60)
         page.get_by_role("button", name="Play insertion").click()
         page.get_by_role("button", name="Stop", exact=True).wait_for(timeout=SETTLE * 1000)
-        assert page.get_by_text("playing:").first.is_visible()
+        page.get_by_text("playing:").first.wait_for(timeout=SETTLE * 1000)  # the report may come a message later
         page.get_by_role("button", name="Play insertion").wait_for(timeout=120_000)
         assert page.get_by_text("played:").first.is_visible()
     finally:

@@ -140,21 +140,38 @@ def test_a_forced_drop_recovers_by_grasping_again(robot):
     assert result.success, _why(result)
 
 
-def test_a_forced_miss_recovers_by_retracing_and_inserting_again(robot):
-    result = tie("3_1", robot=robot, faults=Faults(miss="3"))
-    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.RETRY_INSERTION, "3")]
+@pytest.fixture(scope="module")
+def missed_and_loose(robot):
+    """One trefoil with two faults far apart in the run (step 3's insertion misses, step 10's first pull stops
+    short): each recovers through its own fallback, and one run costs CI half the time of two."""
+    return tie("3_1", robot=robot, faults=Faults(miss="3", loose=True))
+
+
+@pytest.fixture(scope="module")
+def misjudged_and_short(robot):
+    """One trefoil whose first half turn stops short (step 6) and whose first pass is checked against the wrong
+    knot (step 7), for the same reason."""
+    return tie("3_1", robot=robot, faults=Faults(misjudge=True, short_turn=0.6))
+
+
+def test_a_forced_miss_recovers_by_retracing_and_inserting_again(missed_and_loose):
+    result = missed_and_loose
+    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.RETRY_INSERTION, "3"),
+                                                            (Fallback.RETIGHTEN, "10")]
     threes = [(s.action, s.condition) for s in result.steps if s.step == "3"]
     assert threes == [("insertion", Condition.MISSED_LOOP), ("retrace", Condition.TRAJECTORY_DONE),
                       ("insertion", Condition.PASSED_THROUGH)]
     assert result.success, _why(result)
 
 
-def test_a_pass_that_did_not_make_its_knot_is_undone_and_made_again(robot):
+def test_a_pass_that_did_not_make_its_knot_is_undone_and_made_again(misjudged_and_short):
     """The check after step 7's pass expects the wrong knot once (a fault: a perception error). R0 backs out
     along its path to the field phase's start, the pass is planned again from the rope as it is there, and
-    made again from that point (not down through the ring again); the trefoil ties."""
-    result = tie("3_1", robot=robot, faults=Faults(misjudge=True))
-    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.RETRY_INSERTION, "7")]
+    made again from that point (not down through the ring again); the trefoil ties. (The same run's first half
+    turn stops short: the turned-further test.)"""
+    result = misjudged_and_short
+    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.TURN_FURTHER, "6"),
+                                                            (Fallback.RETRY_INSERTION, "7")]
     sevens = [s for s in result.steps if s.step == "7" and s.action in ("insertion", "retrace")]
     assert [(s.action, s.condition) for s in sevens] == [
         ("insertion", Condition.WRONG_KNOT), ("retrace", Condition.TRAJECTORY_DONE),
@@ -172,9 +189,9 @@ def test_a_pass_that_did_not_make_its_knot_is_undone_and_made_again(robot):
     assert result.success, _why(result)
 
 
-def test_a_forced_loose_knot_recovers_by_tightening_again(robot):
-    result = tie("3_1", robot=robot, faults=Faults(loose=True))
-    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.RETIGHTEN, "10")]
+def test_a_forced_loose_knot_recovers_by_tightening_again(missed_and_loose):
+    result = missed_and_loose  # (its step 3 missed first: the forced-miss test)
+    assert [(f.kind, f.step) for f in result.fallbacks][-1:] == [(Fallback.RETIGHTEN, "10")]
     tightenings = [s.condition for s in result.steps if s.action == "tighten"]
     assert tightenings == [Condition.LOOSE, Condition.TIGHT]
     assert result.success, _why(result)
@@ -232,13 +249,14 @@ def test_after_a_base_move_for_r0_both_hands_are_back_at_their_holds(robot):
     assert np.linalg.norm(hands["left"] - hands["right"]) > 1.6 * scene.spec.hold_offset
 
 
-def test_legs_that_do_not_touch_after_the_turn_are_turned_further(robot):
+def test_legs_that_do_not_touch_after_the_turn_are_turned_further(misjudged_and_short):
     """The first half turn of 6.1 stops 0.6 rad short (a fault): the legs do not touch, so there is no crossing
     to hold; the base turns 0.5 rad further, the fixture then holds the crossing and the trefoil ties. (Short
     turns of 0.4 to 0.8 rad all need exactly one further turn; a layout that happens to leave the legs apart
-    would not survive a change of library release or machine: the run is chaotic.)"""
-    result = tie("3_1", robot=robot, faults=Faults(short_turn=0.6))
-    assert [(f.kind, f.step) for f in result.fallbacks] == [(Fallback.TURN_FURTHER, "6")]
+    would not survive a change of library release or machine: the run is chaotic.) The same run's first pass is
+    then misjudged (the undone-pass test)."""
+    result = misjudged_and_short
+    assert [(f.kind, f.step) for f in result.fallbacks][:1] == [(Fallback.TURN_FURTHER, "6")]
     turns = [s for s in result.steps if s.action == "turn base"]
     assert len(turns) == 2 and turns[1].start >= turns[0].end
     holds = [s.condition for s in result.steps if s.action == "fixture"]

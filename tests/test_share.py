@@ -320,7 +320,7 @@ def test_share_renders_an_h264_mp4_and_a_gif(run_file, recording, tmp_path):
     import imageio.v3 as iio
 
     mp4, gif = tmp_path / "unknot.mp4", tmp_path / "unknot.gif"
-    fps = 2.0  # few frames: each takes about 0.8 s to render in software WebGL
+    fps = 1.0  # few frames: each takes 0.2-0.8 s to render in software WebGL
     done = knotfield("share", str(run_file), "--video", str(mp4), "--gif", str(gif), "--size", "320x240",
                      "--fps", f"{fps:g}")
     assert done.returncode == 0, done.stderr
@@ -335,7 +335,7 @@ def test_share_renders_an_h264_mp4_and_a_gif(run_file, recording, tmp_path):
     top = frames[:, : 240 // 6].mean(axis=3)  # the caption's band: dark text, where the floor is light grey
     assert ((top < 110).mean(axis=(1, 2)) > 0.001).all()  # the caption is in every frame
     gif_frames = decode(gif)
-    assert gif_frames.shape == (expected, 240, 320, 3)  # 2 fps <= the GIF's 15
+    assert gif_frames.shape == (expected, 240, 320, 3)  # 1 fps <= the GIF's 15
     assert f"{expected} frames of 320x240 at {fps:g} fps" in done.stdout
 
 
