@@ -301,3 +301,61 @@ def test_a_second_pass_has_the_fixture_also_pinch_the_loop_s_rim_where_the_end_g
     assert world.clamped == sorted(crossing + [farthest])  # the crossing stays held
     event = world.fixture_events[-1]
     assert event.vertices == tuple(sorted(crossing + [farthest])) and event.reason == "crossing and the loop's rim"
+
+
+def _ring(radius: float = 0.04, count: int = 16) -> np.ndarray:
+    t = np.linspace(0.0, 2 * np.pi, count, endpoint=False)
+    return np.stack([radius * np.cos(t), radius * np.sin(t), np.zeros_like(t)], axis=1)
+
+
+def test_a_loop_point_moves_with_the_loop():
+    from field import Loop
+    from robots.knotting.actions import LoopPoint
+
+    rope = np.vstack([np.zeros((3, 3)) + (0.0, -0.1, 0.0), _ring(), np.zeros((3, 3)) + (0.0, 0.1, 0.0)])
+    point = LoopPoint(3, 7, 0.3, -0.2)  # c + 0.3 (rope[3] - c) - 0.2 (rope[7] - c), c the loop's centroid
+    loop = Loop(rope[3:19])
+    np.testing.assert_allclose(point.at(rope, loop), 0.3 * rope[3] - 0.2 * rope[7], atol=1e-12)
+    angle = 1.1  # the loop turns about x and moves: the point stays where it was on it
+    cos, sin = math.cos(angle), math.sin(angle)
+    turn = np.array([[1.0, 0.0, 0.0], [0.0, cos, -sin], [0.0, sin, cos]])
+    moved = rope @ turn.T + (0.01, 0.02, 0.03)
+    np.testing.assert_allclose(point.at(moved, Loop(moved[3:19])), (0.3 * rope[3] - 0.2 * rope[7]) @ turn.T
+                               + (0.01, 0.02, 0.03), atol=1e-12)
+
+
+def test_a_second_pass_aims_well_inside_the_part_of_the_loop_that_makes_the_knot():
+    """The look-ahead types a grid of the loop's disk and aims where every strand and every point that would
+    make another knot is farthest: here a curve that is a trefoil when the hand goes through at x > 5 mm and an
+    unknot elsewhere (real typing by random closures)."""
+    from field import Loop
+    from robots import load_nao
+    from robots.knotting.actions import AIM_GRID, _robust_aim
+    from robots.knotting.identify import identify_open
+    from robots.knotting.scene import KnotScene
+
+    t = np.linspace(0.0, 2 * np.pi, 60, endpoint=False)
+    knot = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], axis=1)
+    knot = np.roll(knot, -int(np.argmax(np.hypot(knot[:, 0], knot[:, 1]))), axis=0)  # cut at a lobe's tip ...
+    out = knot[0] / np.linalg.norm(knot[0])  # ... and both ends drawn far out from there
+    trefoil = 0.02 * np.vstack([knot[0] + 10 * out + (0, 0, 1), knot[1:-1], knot[-1] + 10 * out - (0, 0, 1)])
+    circle = 0.05 * np.stack([np.cos(t[5:]), np.sin(t[5:]), np.zeros(len(t) - 5)], axis=1)
+    assert identify_open(trefoil, tries=60, seed=1).name == "3_1"
+    assert identify_open(circle, tries=60, seed=1).name == "0_1"
+    scene = KnotScene.create(robot=load_nao())
+    scene.loop_pair = (3, 18)
+    rope = np.vstack([np.zeros((3, 3)), _ring(0.025), np.zeros((3, 3))])
+    loop = Loop(rope[3:19])
+    typed = []
+
+    def curve_through(point):
+        typed.append(point)
+        return trefoil if point[0] > 0.005 else circle
+
+    normal, rim = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    aim = _robust_aim(scene, loop, normal, rim, "3_1", curve_through, 20)
+    assert len(typed) > 20 and all(np.hypot(*p[:2]) < 0.025 for p in typed)  # a grid inside the loop
+    x = aim.at(rope, loop)
+    assert x[0] > 0.005 + AIM_GRID  # well inside the part that makes the trefoil ...
+    assert 0.025 - np.hypot(*x[:2]) > AIM_GRID  # ... and off the loop's strands
+    assert _robust_aim(scene, loop, normal, rim, "4_1", curve_through, 20) is None  # nowhere makes a figure-eight

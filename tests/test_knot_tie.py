@@ -114,12 +114,30 @@ def test_the_knot_ties_tight_and_certain(robot, knot):
     assert result.max_ik_error < 0.01
 
 
+@pytest.fixture(scope="module")
+def nominal_7_3(robot):
+    return tie("7_3", robot=robot)
+
+
+def test_7_3_s_second_pass_goes_round_the_pinched_rim_with_the_hand_holding_r0(nominal_7_3):
+    result = nominal_7_3
+    pinch = next(s for s in result.steps if s.condition is Condition.RIM_HELD)
+    rim = next(e for e in result.fixture_events if e.reason == "crossing and the loop's rim")
+    before = [e for e in result.fixture_events if e.time < rim.time][-1]
+    (vertex,) = set(rim.vertices) - set(before.vertices)  # one vertex more: on the loop, clear of its crossing
+    i, j = result.scene.loop_pair
+    assert i + 2 <= vertex <= j - 2 and rim.time == pytest.approx(pinch.end, abs=1e-3)
+    second = [s for s in result.steps if s.step == "7" and s.start >= pinch.end and s.action != "fixture"]
+    handover = [s for s in result.steps if s.step == "9" and s.action == "grasp"][0]
+    assert second and {s.action for s in second} <= {"insertion", "retrace"}
+    assert {s.arm for s in second} == {handover.arm}  # every attempt and retrace: the hand that took R0 in step 9
+
+
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: its second pass round the "
-                                       "pinched rim of the rope loop misses the loop, then makes 0_1 and 5_2 "
-                                       "instead of 7_3 (it ties some of the randomised layouts: README)")
-def test_7_3_ties(robot):
-    result = tie("7_3", robot=robot)
-    assert result.success, _why(result)
+                                       "pinched rim of the rope loop does not make 7_3 (5_2 after its retries); "
+                                       "it ties about half of the randomised layouts (README)")
+def test_7_3_ties(nominal_7_3):
+    assert nominal_7_3.success, _why(nominal_7_3)
 
 
 @pytest.mark.parametrize("disturb", ["wave-perpendicular:0.2", "wave-parallel:0.2"])

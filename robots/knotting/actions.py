@@ -721,6 +721,29 @@ def plan_pass(scene: KnotScene, knot: str, routes: Sequence[Sequence[np.ndarray]
 
 
 @dataclass(frozen=True)
+class LoopPoint:
+    """A point of the rope loop's plane that moves with the loop: ``c + a (rope[p] - c) + b (rope[q] - c)``
+    with ``c`` the loop's centroid, projected on its plane.
+
+    Attributes:
+        p, q: Rope vertices of the loop (not in line with its centroid).
+        a, b: Their coefficients [-].
+    """
+
+    p: int
+    q: int
+    a: float
+    b: float
+
+    def at(self, rope: np.ndarray, loop: Loop) -> np.ndarray:
+        """Where the point is [m] on the rope and loop as they are now."""
+        plane = loop.plane()
+        c = plane.centroid
+        x = c + self.a * (rope[self.p] - c) + self.b * (rope[self.q] - c)
+        return x - float((x - c) @ plane.normal) * plane.normal
+
+
+@dataclass(frozen=True)
 class AroundPlan:
     """How an end that is through the rope's loop already goes round its rim and through again.
 
@@ -728,11 +751,79 @@ class AroundPlan:
         entry: Unit normal of the loop on the side the hand enters from.
         rim: Unit direction in the loop's plane on which side of the rim the hand goes round.
         knot: The knot the look-ahead predicts.
+        aim: Where the hand goes through the loop (None: at :func:`pass_point`).
     """
 
     entry: np.ndarray
     rim: np.ndarray
     knot: str
+    aim: LoopPoint | None = None
+
+
+AIM_GRID = 0.006  # [m] spacing of the points of the loop's disk a second pass's look-ahead types
+
+
+def rim_vertex(rope: np.ndarray, pair: tuple[int, int], centroid: np.ndarray, direction: np.ndarray) -> int:
+    """The loop's vertex farthest out along ``direction`` (clear of the pinched crossing at ``pair``)."""
+    i, j = pair
+    inner = np.arange(i + 2, j - 1)
+    return int(inner[int(np.argmax((rope[inner] - centroid) @ direction))])
+
+
+def _inside(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Whether each 2-D point (k, 2) is inside the closed ``polygon`` (m, 2) (even-odd rule)."""
+    inside = np.zeros(len(points), bool)
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    for (ax, ay), (bx, by) in zip(a, b):
+        crosses = (ay > points[:, 1]) != (by > points[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = ax + (points[:, 1] - ay) * (bx - ax) / (by - ay)
+        inside ^= crosses & (points[:, 0] < x)
+    return inside
+
+
+def _to_edges(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Each 2-D point's distance to the closed ``polygon``'s edges."""
+    a, b = polygon[None], np.roll(polygon, -1, axis=0)[None]
+    ab, ap = b - a, points[:, None] - a
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
+    return np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(axis=1)
+
+
+def _robust_aim(scene: KnotScene, loop: Loop, d: np.ndarray, u: np.ndarray, knot: str,
+                curve_through: Callable[[np.ndarray], np.ndarray], closures: int) -> LoopPoint | None:
+    """The point of the loop's disk farthest from every strand and from every point that would not make
+    ``knot``: the pass point of a second pass. The R0 strand of the first pass goes through the disk near its
+    middle; a hand aimed there pushes it aside to either side, and one side makes another knot (traced: 7_4 or
+    5_2 instead of 7_3). The look-ahead types the disk on a grid (:data:`AIM_GRID`) and keeps the aim well
+    inside the part that makes the knot."""
+    from .identify import identify_open
+
+    c = loop.plane().centroid
+    e1 = u - float(u @ d) * d
+    e1 /= np.linalg.norm(e1)
+    frame = np.stack([e1, np.cross(d, e1)], axis=1)
+    flat = (loop.vertices - c) @ frame
+    extent = float(np.abs(flat).max())
+    axis = np.arange(-extent, extent + 1e-9, AIM_GRID)
+    grid = np.array([(a, b) for a in axis for b in axis])
+    grid = grid[_inside(flat, grid)]
+    if not len(grid):
+        return None
+    makes = np.array([identify_open(curve_through(c + frame @ g), tries=closures, seed=1).name == knot
+                      for g in grid])
+    if not makes.any():
+        return None
+    margin = _to_edges(flat, grid[makes])
+    if not makes.all():
+        others = grid[~makes]
+        margin = np.minimum(margin, np.linalg.norm(grid[makes][:, None] - others[None], axis=2).min(axis=1))
+    aim = grid[makes][int(np.argmax(margin))]
+    i = scene.loop_pair[0]
+    p = 0  # the crossing's vertex (the fixture holds it), and the loop vertex most across from it
+    q = int(np.argmax(np.abs(flat[p, 0] * flat[:, 1] - flat[p, 1] * flat[:, 0])))
+    a, b = np.linalg.solve(np.stack([flat[p], flat[q]], axis=1), aim)
+    return LoopPoint(i + p, i + q, float(a), float(b))
 
 
 def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 0.03, rim: float = 0.015,
@@ -744,8 +835,8 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     the diagonals between them) the rope is continued from the end held now
     round the rim (``rim`` [m] outside the loop's largest radius) to the start
     point ``approach`` [m] off the loop, through it at :func:`pass_point`
-    (where the insertion aims) and far away; the first that random closures
-    type as ``knot`` is the plan.
+    and far away; the first that random closures type as ``knot`` is the plan.
+    Then where through the loop: :func:`_robust_aim` (the plan's ``aim``).
     """
     from .identify import identify_open
 
@@ -768,11 +859,14 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
         h = float((x - c) @ d)
         for u in rim_directions:
             route = [c + radius * u + approach * d] + ([c + radius * u + h * d] if h < 0 else [])
-            way = [through - 0.6 * d, through - approach * d, through + approach * d, *route]
-            curve = np.vstack([np.array(way), body, other_end + 0.6 * up])
-            found = identify_open(curve, tries=closures, seed=1)
-            if found.name == knot:
-                return AroundPlan(d, np.asarray(u, float), knot)
+
+            def curve_through(point, d=d, route=route):
+                way = [point - 0.6 * d, point - approach * d, point + approach * d, *route]
+                return np.vstack([np.array(way), body, other_end + 0.6 * up])
+
+            if identify_open(curve_through(through), tries=closures, seed=1).name == knot:
+                u = np.asarray(u, float)
+                return AroundPlan(d, u, knot, _robust_aim(scene, loop, d, u, knot, curve_through, closures))
     return None
 
 
@@ -853,9 +947,7 @@ class PinchRim(Action):
         if direction is None or current is None:
             return self.finish(Status.SUCCESS, Condition.HOLD_KEPT, "no rim planned")
         rope, _, plane = current
-        i, j = self.scene.loop_pair
-        inner = np.arange(i + 2, j - 1)  # clear of the pinched crossing
-        v = int(inner[int(np.argmax((rope[inner] - plane.centroid) @ direction))])
+        v = rim_vertex(rope, self.scene.loop_pair, plane.centroid, direction)
         world.clamp(sorted(set(world.clamped) | {v}), "crossing and the loop's rim")
         return self.finish(Status.SUCCESS, Condition.RIM_HELD, f"vertex {v}")
 
@@ -874,7 +966,8 @@ class Insertion(Action):
     With an ``entry`` direction the hand first goes through ``via`` waypoints,
     then to a start point ``approach`` [m] off the loop's :func:`pass_point` on that side
     (round the rim, ``rim`` [m] outside the loop's largest radius, if it starts
-    on the far side: it never passes through the loop on the way); with
+    on the far side: it never passes through the loop on the way; ``aim`` gives
+    the point to go through instead, as a function of the scene); with
     ``reach`` the base moves (rate limited) so the loop sits where the arm
     reaches. Like every holding hand it gives way when the cord pulls or pushes
     it harder than the scene's grip limit (the field controller goes on from
@@ -907,9 +1000,11 @@ class Insertion(Action):
                  follow_ahead: float = 0.02, expect: Callable[[KnotScene], str | None] | None = None,
                  replan: Callable[[KnotScene, str], None] | None = None,
                  settle: tuple[float, float] | None = None,
-                 nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None, **kw) -> None:
+                 nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None,
+                 aim: Callable[[KnotScene], LoopPoint | None] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.reach, self.base, self.rim, self.rim_side, self.rim_dir = reach, base, rim, rim_side, rim_dir
+        self.aim = aim
         self.follow, self.follow_patience, self.follow_ahead = follow, follow_patience, follow_ahead
         self.patience = patience
         self.end, self.target, self.hysteresis, self.standoff = end, Target(target), hysteresis, standoff
@@ -928,6 +1023,8 @@ class Insertion(Action):
         self.expect, self.replan, self.settle = expect, replan, settle
         self.failed_path: np.ndarray | None = None
         self.retraced = False  # set by Retrace: the next attempt starts at the field phase's start point
+        self.last_normal: np.ndarray | None = None  # round the rim: the loop's normal, entry side, last tick
+        self.rim_vertex: int | None = None  # round the rim: the pinched rim vertex the hand goes round
         self.side = arm
 
     def target_kind(self) -> Target | None:
@@ -976,6 +1073,8 @@ class Insertion(Action):
         if entry is None and self.entry_of is not None:
             self.entry_side = self.entry_side or "near"  # no plan: from the robot's side
         self.entry = None if entry is None else np.asarray(entry, float) / np.linalg.norm(entry)
+        self.last_normal = None
+        self.rim_vertex = None
         self.staged = self.entry is None and self.entry_side is None
         self.route = [] if self.retraced else None
         self.retraced = False
@@ -1000,7 +1099,14 @@ class Insertion(Action):
 
     def _normal(self, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
         plane = loop.plane()
-        n = plane.normal if float(plane.normal @ self.entry) >= 0 else -plane.normal
+        if self.rim_dir is None:
+            n = plane.normal if float(plane.normal @ self.entry) >= 0 else -plane.normal
+            return plane.centroid, n
+        # round the rim: the end drags the loop round with it (its normal turned 70 degrees in traced trial 10)
+        # and the side it enters from turns with it, so the normal's sign follows the last tick's, not the plan's
+        reference = self.entry if self.last_normal is None else self.last_normal
+        n = plane.normal if float(plane.normal @ reference) >= 0 else -plane.normal
+        self.last_normal = n
         return plane.centroid, n
 
     def plan_detour(self, loop: Loop, x: np.ndarray) -> list[tuple[float, float]]:
@@ -1020,18 +1126,28 @@ class Insertion(Action):
         side -= (side @ n) * n
         norm = float(np.linalg.norm(side))
         self.side_dir = side / norm if norm > 1e-9 else loop.plane().axis1
+        if planned is not None:  # the way round follows the pinched rim vertex as the loop turns
+            self.rim_vertex = rim_vertex(self.scene.world.rope(), self.scene.loop_pair, centroid, self.side_dir)
         rim = radius + self.rim
         return [(rim, h), (rim, self.approach)]
 
     def waypoint(self, loop: Loop, offsets: tuple[float, float]) -> np.ndarray:
         centroid, n = self._normal(loop)
+        if self.rim_vertex is not None:
+            side = self.scene.world.rope()[self.rim_vertex] - centroid
+            side -= (side @ n) * n
+            norm = float(np.linalg.norm(side))
+            if norm > 1e-9:
+                self.side_dir = side / norm
         return centroid + offsets[0] * self.side_dir + offsets[1] * n
 
     def start_point(self, loop: Loop) -> np.ndarray:
-        """Where the field phase starts: ``approach`` [m] off the loop's :func:`pass_point` along its normal,
-        entry side."""
+        """Where the field phase starts: ``approach`` [m] off the loop along its normal, entry side, from
+        ``aim`` where given, else from :func:`pass_point`."""
         _, n = self._normal(loop)
-        return pass_point(loop, hand_room(self.scene)) + self.approach * n
+        aim = self.aim(self.scene) if self.aim is not None else None
+        through = pass_point(loop, hand_room(self.scene)) if aim is None else aim.at(self.scene.world.rope(), loop)
+        return through + self.approach * n
 
     def _entry_from_robot(self, loop: Loop) -> np.ndarray:
         """The horizontal direction from the loop toward the robot ("near") or away from it ("far")."""

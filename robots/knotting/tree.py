@@ -42,7 +42,8 @@ knot planned (the tail slid back out, or a strand went through with it), R0
 backs out (:class:`~.actions.Retrace`) and the pass is planned and made again. The clasp
 plus n half twists make the twist knots 3_1 (n=1), 4_1 (n=2), 5_2 (n=3). 7_3
 makes a second pass after three turns (7 8 9 again), planned the same way round
-the loop's rim (:func:`~.actions.plan_around`).
+the loop's rim (:func:`~.actions.plan_around`), through the loop where the
+look-ahead finds the most room to make 7_3 (:class:`~.actions.LoopPoint`).
 Step 10 lifts the knot off the table, lets the fixture open and draws both
 ends apart until the cord's tension at both hands reaches the tuning's
 ``tension``.
@@ -282,6 +283,10 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 p = around(scene)
                 return None if p is None else p.rim
 
+            def aim_of(scene, around=around):
+                p = around(scene)
+                return None if p is None else p.aim
+
             def expected(scene, again=again, planned=planned, around=around):
                 """The knot this pass was planned to make (None without a plan: nothing to check)."""
                 p = around(scene) if again else planned(scene, "pass") or planned(scene, "face")
@@ -317,7 +322,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 descend=0.0 if again else tune.descend,
                 approach=tune.rope_approach_again if again else tune.rope_approach, hysteresis=tune.rope_hysteresis,
                 rim=tune.rim_again if again else tune.rim, rim_side="away" if again else "hand",
-                rim_dir=rim_of if again else None,
+                rim_dir=rim_of if again else None, aim=aim_of if again else None,
                 patience=tune.again_patience if again else tune.staging_patience,
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, follow=tune.reach, follow_patience=tune.follow_patience,
