@@ -352,7 +352,7 @@ def test_export_video_is_rendered_by_the_users_browser(browser, recording, robot
     knot_camera(recording).apply(server)  # the user looks at the knot
     view = RobotView(server, robot)
     panel = add_timeline_panel(server, robot, set_robot_q=view.pose)
-    context = browser.new_context(viewport={"width": 900, "height": 560})
+    context = browser.new_context(viewport={"width": 640, "height": 400})
     try:
         panel.load(recording)
         page = context.new_page()
