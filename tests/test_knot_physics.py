@@ -359,3 +359,33 @@ def test_a_second_pass_aims_well_inside_the_part_of_the_loop_that_makes_the_knot
     assert x[0] > 0.005 + AIM_GRID  # well inside the part that makes the trefoil ...
     assert 0.025 - np.hypot(*x[:2]) > AIM_GRID  # ... and off the loop's strands
     assert _robust_aim(scene, loop, normal, rim, "4_1", curve_through, 20) is None  # nowhere makes a figure-eight
+
+
+def test_a_second_pass_that_wanders_off_round_the_outside_of_the_loop_has_missed_it():
+    """Traced in a 7_3 trial: the hand followed a field line round the outside of the loop, never crossed its
+    plane and waited out the timeout, which is not retried. Round the rim, 2 loop radii off is a miss, and the
+    retry stages again from where the hand is (nothing to undo); a first pass keeps the plane-crossing test."""
+    from robots import load_nao
+    from robots.knotting.actions import WANDERED, Insertion, Retrace
+    from robots.knotting.events import EventLog
+    from robots.knotting.scene import KnotScene
+
+    scene = KnotScene.create(robot=load_nao())
+    log = EventLog.empty()
+    loop = scene.ring()
+    plane = loop.plane()
+    radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
+    beside = plane.centroid + 0.01 * plane.normal + 1.1 * WANDERED * radius * plane.axis1  # off, never crossing
+    near = plane.centroid + 0.01 * plane.normal + 0.9 * WANDERED * radius * plane.axis1
+    for rim_dir, missed in ((lambda s: plane.axis1, True), (None, False)):
+        insertion = Insertion("insert", scene, "7", "right", log, end="Rf", rim_dir=rim_dir)
+        insertion.start()
+        insertion.entry = plane.normal
+        assert not insertion._missed(loop, near)
+        assert insertion._missed(loop, beside) is missed
+    scene.world.set_hand("right", beside, 0.0)
+    insertion.rim_dir = lambda s: plane.axis1
+    insertion.failed_path = np.array([plane.centroid + 0.03 * plane.normal, beside])
+    retrace = Retrace("retrace", scene, "7", "right", log, insertion)
+    retrace.start()
+    assert retrace.points == [] and not insertion.retraced  # the next attempt stages again

@@ -761,6 +761,7 @@ class AroundPlan:
 
 
 AIM_GRID = 0.006  # [m] spacing of the points of the loop's disk a second pass's look-ahead types
+WANDERED = 2.0  # [loop radii] from its centroid: a second pass's field phase that went this far has missed
 
 
 def rim_vertex(rope: np.ndarray, pair: tuple[int, int], centroid: np.ndarray, direction: np.ndarray) -> int:
@@ -1203,15 +1204,24 @@ class Insertion(Action):
             self.base.shift(xy - self.scene.ring().centroid[:2])
 
     def _missed(self, loop: Loop, x: np.ndarray) -> bool:
-        """The hand crossed the loop's plane outside the loop, and has not passed through it."""
+        """The hand crossed the loop's plane outside the loop, and has not passed through it; or, round the rim
+        (a second pass), it has gone off more than ``WANDERED`` loop radii from the loop's centroid without
+        passing through: traced in a 7_3 trial, the hand pressed against the strands, then followed a field line
+        round the outside of the loop out to 14 cm, never crossed its plane and waited there for the timeout,
+        which is not retried. (The first passes keep the plane-crossing test alone: their rows were measured
+        so.)"""
         plane = loop.plane()
         h = float((x - plane.centroid) @ plane.normal)
         side = h > 0
         crossed = self.side_of_plane is not None and side != self.side_of_plane
         self.side_of_plane = side
-        if not crossed or self.controller.passed_through:
+        if self.controller.passed_through:
             return False
         radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
+        if self.rim_dir is not None and float(np.linalg.norm(x - plane.centroid)) > WANDERED * radius:
+            return True
+        if not crossed:
+            return False
         offset = x - plane.centroid - h * plane.normal
         return float(np.linalg.norm(offset)) > radius
 
@@ -1321,6 +1331,9 @@ class Retrace(Action):
             centroid, n = insertion._normal(loop)
             x = self.scene.hand(self.side)
             h = float((x - centroid) @ n)
+            radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
+            if insertion.rim_dir is not None and float(np.linalg.norm(x - centroid)) > WANDERED * radius:
+                return []  # wandered off: nothing to undo; the next attempt stages again from where the hand is
             if h > 0:  # on the entry side
                 return [x + max(insertion.approach - h, 0.0) * n]
         return list(path[::-1][::3]) + [path[0]]
