@@ -2,8 +2,8 @@
 
 The suite runs on two pytest-xdist workers (the README's test command). Every
 test that uses the session's chromium or server is in one xdist group, so they
-run on one worker and share them; the tests that run libqi sessions are in
-another; the rest (the MuJoCo runs, mostly) are spread over both.
+run on one worker and share them, and so is every test that runs libqi
+sessions; the rest (the MuJoCo runs, mostly) are spread over both.
 """
 
 from __future__ import annotations
@@ -70,13 +70,11 @@ NAOQI_MODULES = {"test_backend_cli", "test_backend_naoqi", "test_backend_panel",
 
 def pytest_collection_modifyitems(items) -> None:
     for item in items:
-        if {"browser", "url"} & set(item.fixturenames):
+        # the tests that run libqi sessions (loopback NAOs; some of them in the browser too) run one after another
+        # in the browser tests' worker, as they did serially: spread over both workers, libqi's event loop once
+        # threw std::bad_alloc and the worker crashed in a killed-service test
+        if {"browser", "url"} & set(item.fixturenames) or item.module.__name__.rpartition(".")[2] in NAOQI_MODULES:
             item.add_marker(pytest.mark.xdist_group("browser"))
-        elif item.module.__name__.rpartition(".")[2] in NAOQI_MODULES:
-            # the tests that run libqi sessions (loopback NAOs) run one after another on one worker, as they did
-            # serially: with them spread over both workers, libqi's event loop once threw std::bad_alloc and the
-            # worker crashed in a killed-service test
-            item.add_marker(pytest.mark.xdist_group("naoqi"))
 
 
 @pytest.fixture(scope="session")
