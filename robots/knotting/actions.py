@@ -771,26 +771,6 @@ def rim_vertex(rope: np.ndarray, pair: tuple[int, int], centroid: np.ndarray, di
     return int(inner[int(np.argmax((rope[inner] - centroid) @ direction))])
 
 
-def _inside(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Whether each 2-D point (k, 2) is inside the closed ``polygon`` (m, 2) (even-odd rule)."""
-    inside = np.zeros(len(points), bool)
-    a, b = polygon, np.roll(polygon, -1, axis=0)
-    for (ax, ay), (bx, by) in zip(a, b):
-        crosses = (ay > points[:, 1]) != (by > points[:, 1])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = ax + (points[:, 1] - ay) * (bx - ax) / (by - ay)
-        inside ^= crosses & (points[:, 0] < x)
-    return inside
-
-
-def _to_edges(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Each 2-D point's distance to the closed ``polygon``'s edges."""
-    a, b = polygon[None], np.roll(polygon, -1, axis=0)[None]
-    ab, ap = b - a, points[:, None] - a
-    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
-    return np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(axis=1)
-
-
 def _robust_aim(scene: KnotScene, loop: Loop, d: np.ndarray, u: np.ndarray, knot: str,
                 curve_through: Callable[[np.ndarray], np.ndarray], closures: int) -> LoopPoint | None:
     """The point of the loop's disk farthest from every strand and from every point that would not make
@@ -808,14 +788,15 @@ def _robust_aim(scene: KnotScene, loop: Loop, d: np.ndarray, u: np.ndarray, knot
     extent = float(np.abs(flat).max())
     axis = np.arange(-extent, extent + 1e-9, AIM_GRID)
     grid = np.array([(a, b) for a in axis for b in axis])
-    grid = grid[_inside(flat, grid)]
+    room = np.array([loop.room(c + frame @ g) for g in grid])  # from the strands; 0 outside the loop
+    grid, room = grid[room > 0], room[room > 0]
     if not len(grid):
         return None
     makes = np.array([identify_open(curve_through(c + frame @ g), tries=closures, seed=1).name == knot
                       for g in grid])
     if not makes.any():
         return None
-    margin = _to_edges(flat, grid[makes])
+    margin = room[makes]
     if not makes.all():
         others = grid[~makes]
         margin = np.minimum(margin, np.linalg.norm(grid[makes][:, None] - others[None], axis=2).min(axis=1))
@@ -1203,6 +1184,13 @@ class Insertion(Action):
         if self.base is not None:
             self.base.shift(xy - self.scene.ring().centroid[:2])
 
+    def wandered_off(self, loop: Loop, x: np.ndarray) -> bool:
+        """Round the rim (a second pass): the hand at ``x`` is more than ``WANDERED`` loop radii from the loop's
+        centroid (see :meth:`_missed`)."""
+        centroid = loop.plane().centroid
+        radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
+        return self.rim_dir is not None and float(np.linalg.norm(x - centroid)) > WANDERED * radius
+
     def _missed(self, loop: Loop, x: np.ndarray) -> bool:
         """The hand crossed the loop's plane outside the loop, and has not passed through it; or, round the rim
         (a second pass), it has gone off more than ``WANDERED`` loop radii from the loop's centroid without
@@ -1217,11 +1205,11 @@ class Insertion(Action):
         self.side_of_plane = side
         if self.controller.passed_through:
             return False
-        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
-        if self.rim_dir is not None and float(np.linalg.norm(x - plane.centroid)) > WANDERED * radius:
+        if self.wandered_off(loop, x):
             return True
         if not crossed:
             return False
+        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
         offset = x - plane.centroid - h * plane.normal
         return float(np.linalg.norm(offset)) > radius
 
@@ -1331,8 +1319,7 @@ class Retrace(Action):
             centroid, n = insertion._normal(loop)
             x = self.scene.hand(self.side)
             h = float((x - centroid) @ n)
-            radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
-            if insertion.rim_dir is not None and float(np.linalg.norm(x - centroid)) > WANDERED * radius:
+            if insertion.wandered_off(loop, x):
                 return []  # wandered off: nothing to undo; the next attempt stages again from where the hand is
             if h > 0:  # on the entry side
                 return [x + max(insertion.approach - h, 0.0) * n]
