@@ -38,10 +38,6 @@ MIN_HEARTBEAT_TIMEOUT = 0.25  # [s] the adaptive timeout never goes below this
 MAX_HEARTBEAT_TIMEOUT = 10.0  # [s] ... nor above this
 LATENCY_FACTOR = 4.0  # adaptive timeout = this x the slowest recent round trip
 _LATENCY_WINDOW = 20  # round trips remembered for the adaptive timeout
-# libqi sessions are made, connected and closed one at a time in a process: two backends' supervisors doing it
-# at once (one connecting while another closed a failed session) crashed libqi (std::bad_alloc, then a segfault
-# in Session.connect) in the test suite; reentrant, since a failed connect closes its session under it
-_SESSION_LOCK = threading.RLock()
 
 
 def import_qi():
@@ -214,16 +210,15 @@ class NaoqiBackend(RobotBackend):
         except OSError as error:
             self._connection_failed(f"cannot connect to {self.url}: {error.strerror or error}")
             return False
-        with _SESSION_LOCK:
-            session = self._qi.Session()
-            try:
-                session.connect(self.url, _async=True).value(int(self.connect_timeout * 1000))
-                motion = session.service("ALMotion", _async=True).value(int(self.connect_timeout * 1000))
-                session.disconnected.connect(lambda reason=None, s=session: self._on_disconnected(s, reason))
-            except Exception as error:  # noqa: BLE001
-                self._close_session(session)
-                self._connection_failed(f"cannot connect to {self.url}: {error}")
-                return False
+        session = self._qi.Session()
+        try:
+            session.connect(self.url, _async=True).value(int(self.connect_timeout * 1000))
+            motion = session.service("ALMotion", _async=True).value(int(self.connect_timeout * 1000))
+            session.disconnected.connect(lambda reason=None, s=session: self._on_disconnected(s, reason))
+        except Exception as error:  # noqa: BLE001
+            self._close_session(session)
+            self._connection_failed(f"cannot connect to {self.url}: {error}")
+            return False
         if self._closed.is_set():
             self._close_session(session)
             return False
@@ -286,7 +281,6 @@ class NaoqiBackend(RobotBackend):
     @staticmethod
     def _close_session(session) -> None:
         try:
-            with _SESSION_LOCK:
-                session.close()
+            session.close()
         except Exception:  # noqa: BLE001
             pass
