@@ -1,10 +1,4 @@
-"""Fixtures shared by the real-browser tests: one ``knotfield serve`` and one chromium per session.
-
-The suite runs on two pytest-xdist workers (the README's test command). Every
-test that uses the session's chromium or server is in one xdist group, so they
-run on one worker and share them, and so is every test that runs libqi
-sessions; the rest (the MuJoCo runs, mostly) are spread over both.
-"""
+"""Fixtures shared by the real-browser tests: one ``knotfield serve`` and one chromium per session."""
 
 from __future__ import annotations
 
@@ -63,18 +57,6 @@ class Served:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout=10)
-
-
-NAOQI_MODULES = {"test_backend_cli", "test_backend_naoqi", "test_backend_panel", "test_backend_safety"}
-
-
-def pytest_collection_modifyitems(items) -> None:
-    for item in items:
-        # the tests that run libqi sessions (loopback NAOs; some of them in the browser too) run one after another
-        # in the browser tests' worker, as they did serially: spread over both workers, libqi's event loop once
-        # threw std::bad_alloc and the worker crashed in a killed-service test
-        if {"browser", "url"} & set(item.fixturenames) or item.module.__name__.rpartition(".")[2] in NAOQI_MODULES:
-            item.add_marker(pytest.mark.xdist_group("browser"))
 
 
 @pytest.fixture(scope="session")
