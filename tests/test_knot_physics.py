@@ -389,3 +389,23 @@ def test_a_second_pass_that_wanders_off_round_the_outside_of_the_loop_has_missed
     retrace = Retrace("retrace", scene, "7", "right", log, insertion)
     retrace.start()
     assert retrace.points == [] and not insertion.retraced  # the next attempt stages again
+
+
+def test_a_pass_without_a_plan_is_checked_against_the_knot_the_recipe_wants_after_it():
+    """With no rope loop to plan on (no way through types as the knot), a pass is made blind; its check then
+    expects the recipe's stage, so a wrong knot is undone and made again (traced in a 7_3 trial: a second pass with
+    no way round the rim made 3_1 unchecked, and the run failed only at the final identification)."""
+    from robots import load_nao
+    from robots.knotting.actions import Insertion
+    from robots.knotting.events import EventLog
+    from robots.knotting.recipes import recipe
+    from robots.knotting.scene import KnotScene
+    from robots.knotting.tree import build_tree
+
+    robot = load_nao()
+    for knot, wanted in (("3_1", ["3_1"]), ("7_3", ["5_2", "7_3"])):
+        scene = KnotScene.create(robot=robot)
+        assert scene.loop_pair is None  # the cord lies in its tray: there is no loop to plan a pass through
+        root = build_tree(recipe(knot), scene, EventLog.empty())
+        passes = [node for node in root.iterate() if isinstance(node, Insertion) and node.step == "7"]
+        assert [node.expect(scene) for node in passes] == wanted

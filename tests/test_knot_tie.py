@@ -134,8 +134,8 @@ def test_7_3_s_second_pass_goes_round_the_pinched_rim_with_the_hand_holding_r0(n
 
 
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: its second pass round the "
-                                       "pinched rim of the rope loop does not make 7_3 (5_2 after its retries); "
-                                       "it ties about half of the randomised layouts (README)")
+                                       "pinched rim of the rope loop does not make 7_3 (0_1 or 5_2 in each of its "
+                                       "five attempts); it ties 50-68 % of the randomised layouts (README)")
 def test_7_3_ties(nominal_7_3):
     assert nominal_7_3.success, _why(nominal_7_3)
 
@@ -243,6 +243,29 @@ def test_an_insertion_the_arm_cannot_finish_is_carried_on_by_the_base(robot):
     base = np.array(result.scene.base_log)[during]
     assert np.linalg.norm(base[-1, :2] - base[0, :2]) > 0.01  # it stepped along ...
     assert np.ptp(base[:, 2]) < 1e-9  # ... without turning
+
+
+def test_the_ends_are_taken_for_tightening_clear_of_the_knots_core(robot):
+    """A trial layout (4_1, batch seed 0, trial 19) where Rf lies out of the right arm's reach in step 10: the
+    hand took it 5 vertices in, one vertex from the crossing the fixture pinched, pulled the knot over itself and
+    off the free tail beyond, and the rope came out unknotted (0_1). Now the ends of steps 9 and 10 are taken at
+    least ``grasp_inset`` vertices clear of every pinched vertex, and the figure-eight ties."""
+    from robots.knotting.recipes import recipe
+
+    gap = recipe("4_1").tuning.grasp_inset
+    layout = randomised("4_1", 0, 19)
+    result = tie("4_1", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    assert result.success, _why(result)
+    ends = [s for s in result.steps if s.action == "grasp" and s.step in ("9", "10")]
+    assert [s.end_of_rope for s in ends] == ["R0", "Rf"]
+    taken = []
+    for step in ends:
+        grasp = [g for g in result.grasps if g.side == step.arm and step.start <= g.time <= step.end + 1e-3][-1]
+        pinched = [e for e in result.fixture_events if e.time <= grasp.time][-1].vertices
+        assert pinched, "the fixture holds the crossing while the ends are taken"
+        assert min(abs(grasp.vertex - v) for v in pinched) > gap, (step.step, grasp.vertex, pinched)
+        taken.append(grasp.vertex)
+    assert taken[1] < result.scene.world.vertices - 1  # Rf itself was out of reach: the hand took it further in
 
 
 def test_after_a_base_move_for_r0_both_hands_are_back_at_their_holds(robot):

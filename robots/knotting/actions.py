@@ -252,7 +252,8 @@ class Grasp(Action):
 
     ``target`` is the rope end ("R0" / "Rf"); ``inset`` vertices in from that
     end (a re-grasp nearer the knot); with ``within`` the first of the next
-    ``within`` vertices toward the knot that the arm reaches where it stands. ``via`` waypoints are visited first
+    ``within`` vertices toward the knot that the arm reaches where it stands, none within ``core_gap`` vertices of
+    one the fixture pinches. ``via`` waypoints are visited first
     (e.g. above the ring's centre, so the hand goes down through the ring, never
     through its tube). With ``reach`` the base moves (rate limited) when the
     vertex is out of the arm's reach, and again whenever the hand stops getting
@@ -269,9 +270,9 @@ class Grasp(Action):
                  base: ApproachLoop | None = None, detour: bool = False, clearance: float = 0.015,
                  clearance_out: float = 0.04, restall: float = 0.5, ride: bool = True, within: int = 0,
                  vertex_of: Callable[[KnotScene], int | None] | None = None, other_lift: Waypoint | None = None,
-                 **kw) -> None:
+                 core_gap: int = 0, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.target, self.inset = target, inset
+        self.target, self.inset, self.core_gap = target, inset, core_gap
         self.other_lift = other_lift
         self.via_points, self.lift_points = tuple(via), tuple(lift)
         self.reach, self.base = reach, base
@@ -296,14 +297,19 @@ class Grasp(Action):
 
     def _end_vertex(self) -> int:
         """The end's vertex (``inset`` in from it); with ``within`` > 0, of that vertex and the next ``within``
-        ones toward the knot the first the arm reaches (IK within the grasp tolerance), else the nearest."""
+        ones toward the knot the first the arm reaches (IK within half the grasp tolerance), else the nearest;
+        none held by the other hand, nor within ``core_gap`` vertices of one the fixture pinches (the knot's
+        core: traced in two 4_1 trials, a hand holding Rf one vertex from the pinched crossing pulled the loose
+        knot over itself and off the free tail beyond, and the rope came out unknotted)."""
         index = self.scene.end_index(self.target)
         inward = 1 if index == 0 else -1
         first = index + inward * self.inset
         if self.within <= 0:
             return first
         robot, rope, side = self.scene.robot, self.scene.world.rope(), self.arm
-        held = {v for v in self.scene.world.held.values() if v is not None} | set(self.scene.world.clamped)
+        world = self.scene.world
+        held = {v for v in world.held.values() if v is not None}
+        held |= {c + k for c in world.clamped for k in range(-self.core_gap, self.core_gap + 1)}
         best, best_gap = first, float("inf")
         for k in range(self.within + 1):
             v = first + inward * k
@@ -311,7 +317,7 @@ class Grasp(Action):
                 break
             gap = float(np.linalg.norm(robot.hand_position(side, robot.solve_ik(side, rope[v], self.scene.q).q)
                                        - rope[v]))
-            if gap <= 0.5 * self.scene.world.spec.grasp_tolerance:
+            if gap <= 0.5 * world.spec.grasp_tolerance:
                 return v
             if gap < best_gap:
                 best, best_gap = v, gap

@@ -43,7 +43,8 @@ class Tuning:
             slower than this [m/s] (the failed attempt pushed the loop; it swings back) ...
         settle_patience: ... or for at most this long [s].
         twist_gap: Vertices beyond the crossing before a touching pair of legs counts as a twist [-].
-        grasp_inset: A re-grasp for re-tightening closes this many vertices outside the knot's core [-].
+        grasp_inset: A re-grasp for re-tightening closes this many vertices outside the knot's core, and steps
+            9 and 10 take their ends more than this many vertices from any the fixture pinches [-].
         handover_inset: Step 9 takes R0 this many vertices in from its end [-].
         reach_within: Steps 9 and 10 take their end at the first of this many further vertices toward the knot
             that the arm reaches (when the end itself is out of reach) [-].
@@ -72,7 +73,7 @@ class Tuning:
             crossing to hold); the twist between them tightens, the crossing stays the one crossing.
         further_turns: How many such further turns [-].
         regrasps: Re-grasps after a drop (step 3) [-].
-        insertion_retries: Retries of an insertion that missed its loop [-].
+        insertion_retries: Retries of an insertion that missed its loop or did not make the knot it planned [-].
         retightens: Re-tightenings of a loose knot [-].
     """
 
@@ -165,9 +166,10 @@ RECIPES: dict[str, Recipe] = {
     # length to reach the rope's loop
     "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10), layout=(("hold_shift", _R0_HIGHER),)),
     # the second pass goes round the (pinched) rim 3 cm out: with the pinch let go after the pass, that tied 3 of
-    # randomised trials 0-7, against 1 at 1.5 cm and 2 at 4.5 cm
+    # randomised trials 0-7, against 1 at 1.5 cm and 2 at 4.5 cm; four retries, not two: in 40 undisturbed trials
+    # 16 second passes were retried: 6 tied at the first retry, none at the second or third, 1 at the fourth
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
-                  layout=(("hold_shift", _R0_HIGHER),), tuning=Tuning(rim_again=0.03)),
+                  layout=(("hold_shift", _R0_HIGHER),), tuning=Tuning(rim_again=0.03, insertion_retries=4)),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 
