@@ -178,12 +178,18 @@ def test_pages_editing_at_once_all_converge_to_the_server_state(browser, url):
         print(f"4 pages converged {took:.2f} s after the last edit (alpha {truth['alpha']}, "
               f"gamma {truth['gamma']})")
     finally:
-        number_box(pages[0], "α (in-plane)").fill("1.0")
-        number_box(pages[0], "γ step [m]").fill("0.005")
-        assert eventually(lambda: all(number_box(p, "α (in-plane)").input_value() == "1.0"
-                                      and number_box(p, "γ step [m]").input_value() == "0.005" for p in pages))
+        def put_back(label: str, text: str) -> bool:
+            # The server re-sends every value 0.5 s after the last edit; one arriving inside this fill merges
+            # with it (as above), the server refuses the merged text and restores its value: type it again.
+            if number_box(pages[0], label).input_value() != text:
+                number_box(pages[0], label).fill(text)
+            return all(number_box(p, label).input_value() == text for p in pages)
+
+        restored = eventually(lambda: put_back("α (in-plane)", "1.0")) and eventually(
+            lambda: put_back("γ step [m]", "0.005"))
         for p in pages:
             p.context.close()
+        assert restored, "the pages did not come back to alpha 1.0 and gamma 0.005"
 
 
 def test_reload_keeps_the_state_without_drift(page, browser, url):
