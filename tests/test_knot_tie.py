@@ -268,6 +268,23 @@ def test_the_ends_are_taken_for_tightening_clear_of_the_knots_core(robot):
     assert taken[1] < result.scene.world.vertices - 1  # Rf itself was out of reach: the hand took it further in
 
 
+def test_an_end_the_arm_cannot_get_to_gives_way_to_the_next_vertex_toward_the_knot(robot):
+    """A trial layout (7_3, batch seed 0, trial 22) where in step 10 the only vertex of Rf's end clear of the
+    knot's core is the end itself, out of the arm's reach: the base, sent for it, crept round the table's edge
+    until the run's time limit. Now after ``grasp_patience`` the hand takes the next vertex toward the knot."""
+    from robots.knotting.recipes import recipe
+
+    tune = recipe("7_3").tuning
+    layout = randomised("7_3", 0, 22)
+    result = tie("7_3", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    assert result.failed_step != "10", _why(result)
+    step = next(s for s in result.steps if s.step == "10" and s.action == "grasp" and s.end_of_rope == "Rf")
+    assert step.condition is Condition.REACHED_CLOSED and step.end - step.start > tune.grasp_patience
+    grasp = [g for g in result.grasps if g.side == step.arm and step.start <= g.time <= step.end + 1e-3][-1]
+    assert grasp.vertex < result.scene.world.vertices - 1
+    assert result.success, _why(result)
+
+
 def test_after_a_base_move_for_r0_both_hands_are_back_at_their_holds(robot):
     """A trial layout (batch seed 0, trial 24) where R0 lies out of the right arm's reach in step 5: the base
     steps and turns for it, and the left hand, holding Rf, rides along. Before, it stayed where the ride took it,

@@ -253,7 +253,8 @@ class Grasp(Action):
     ``target`` is the rope end ("R0" / "Rf"); ``inset`` vertices in from that
     end (a re-grasp nearer the knot); with ``within`` the first of the next
     ``within`` vertices toward the knot that the arm reaches where it stands, none within ``core_gap`` vertices of
-    one the fixture pinches. ``via`` waypoints are visited first
+    one the fixture pinches; with ``patience`` [s], a vertex the hand has not closed on in that time gives way
+    to the next toward the knot (up to ``within``, the core allowed). ``via`` waypoints are visited first
     (e.g. above the ring's centre, so the hand goes down through the ring, never
     through its tube). With ``reach`` the base moves (rate limited) when the
     vertex is out of the arm's reach, and again whenever the hand stops getting
@@ -270,9 +271,9 @@ class Grasp(Action):
                  base: ApproachLoop | None = None, detour: bool = False, clearance: float = 0.015,
                  clearance_out: float = 0.04, restall: float = 0.5, ride: bool = True, within: int = 0,
                  vertex_of: Callable[[KnotScene], int | None] | None = None, other_lift: Waypoint | None = None,
-                 core_gap: int = 0, **kw) -> None:
+                 core_gap: int = 0, patience: float | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
-        self.target, self.inset, self.core_gap = target, inset, core_gap
+        self.target, self.inset, self.core_gap, self.patience = target, inset, core_gap, patience
         self.other_lift = other_lift
         self.via_points, self.lift_points = tuple(via), tuple(lift)
         self.reach, self.base = reach, base
@@ -323,8 +324,20 @@ class Grasp(Action):
                 best, best_gap = v, gap
         return best
 
+    def _next_inward(self) -> int | None:
+        """The vertex after the chosen one toward the knot, if it is at most ``inset + within`` from the end
+        and neither hand nor the fixture holds it; else None."""
+        index = self.scene.end_index(self.target)
+        v = self.chosen + (1 if index == 0 else -1)
+        world = self.scene.world
+        taken = {h for h in world.held.values() if h is not None} | set(world.clamped)
+        if abs(v - index) > self.inset + self.within or not 0 <= v < world.vertices or v in taken:
+            return None
+        return v
+
     def start(self) -> None:
         self.chosen = self._choose_vertex()
+        self.since = self.scene.time
         self.closed = False
         self.route: list[np.ndarray] = []
         self.carry: list[np.ndarray] = []
@@ -364,6 +377,14 @@ class Grasp(Action):
         index = self.vertex()
         scene = self.scene
         if not self.closed:
+            if self.patience is not None and self.within > 0 and scene.time - self.since > self.patience:
+                # traced in a 7_3 trial: the only vertex clear of the core was the end, out of reach, and the
+                # base crept round the table's edge toward it until the time limit
+                inner = self._next_inward()
+                self.since = scene.time
+                if inner is not None:
+                    self.chosen = index = inner
+                    self.moved = False  # the base is placed again for it
             point = scene.world.rope()[index]
             if self.reach is not None and not self.moved:  # out of the arm's reach: move the base
                 self.moved = True

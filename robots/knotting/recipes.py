@@ -66,6 +66,8 @@ class Tuning:
             reach (at ``reach``).
         regrip_patience: How long [s] a hand re-grasping nearer the knot may make no headway toward a
             vertex before it tries the next one out.
+        grasp_patience: How long [s] steps 9 and 10 try for a vertex of a rope end before they take the next
+            one toward the knot (the arm and the base may never get there).
         tighten_timeout: Longest a tightening may take [s].
         route_offset: Candidate ways down through the ring pass this fraction of its radius off its centre [-].
         route_directions: How many such offset ways (evenly round the ring) the pass planner tries [-].
@@ -105,6 +107,7 @@ class Tuning:
     follow_patience: float = 0.4
     follow_ahead: float = 0.02
     regrip_patience: float = 1.0
+    grasp_patience: float = 15.0
     tighten_timeout: float = 30.0
     route_offset: float = 0.5
     route_directions: int = 8

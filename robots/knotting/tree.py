@@ -397,8 +397,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             steps.append(_sequence(
                 f"{name} hand-over R0",
                 Grasp(f"{name} grasp R0", scene, "9", "left", log, target="R0", inset=tune.handover_inset,
-                      within=tune.reach_within, core_gap=tune.grasp_inset, reach=tune.reach, base=approach,
-                      detour=True, ride=False, choose=choose_grasp),
+                      within=tune.reach_within, core_gap=tune.grasp_inset, patience=tune.grasp_patience,
+                      reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp),
                 Release(f"{name} release R0", scene, "9", "right", log, away=(0.0, 0.0, tune.backoff_up),
                         choose=lambda scene, memo=inserter: memo["from"])))
         elif step == 10:
@@ -415,8 +415,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             steps.append(_sequence(
                 f"{name} grasp Rf, tighten",
                 Grasp(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", within=tune.reach_within,
-                      core_gap=tune.grasp_inset, reach=tune.reach, base=approach, detour=True, ride=False,
-                      choose=free_arm("right")),
+                      core_gap=tune.grasp_inset, patience=tune.grasp_patience, reach=tune.reach, base=approach,
+                      detour=True, ride=False, choose=free_arm("right")),
                 Recover(f"{name} (re-tighten if loose)", _sequence(f"{name} pull", retry, tighten), log, scene,
                         Fallback.RETIGHTEN, {Condition.LOOSE}, tune.retightens)))
         else:
