@@ -265,7 +265,7 @@ def field_lines(
         raise ValueError("current must be non-zero: a loop without current has no field lines")
     seeds = seed_points(loop, int(count))
     c = loop.centroid
-    extent = float(np.max(np.linalg.norm(loop.vertices - c, axis=1)))
+    extent = loop.outer_radius
     lo, hi = c - region_scale * extent, c + region_scale * extent
     args = (seeds, loop.vertices, float(core_radius), abs(_K * current), float(step), int(max_steps), lo, hi)
     if use_compiled():

@@ -136,6 +136,11 @@ class Loop:
         return float(np.linalg.norm(self._vertices - self.centroid, axis=1).mean())
 
     @property
+    def outer_radius(self) -> float:
+        """Largest distance of a vertex from the centroid [m]."""
+        return float(np.max(np.linalg.norm(self._vertices - self.centroid, axis=1)))
+
+    @property
     def vector_area(self) -> np.ndarray:
         """``1/2 sum v_i x v_(i+1)`` [m^2]: the right-hand-rule area vector."""
         v = self._vertices - self.centroid

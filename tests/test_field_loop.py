@@ -155,3 +155,10 @@ def test_a_crescent_has_no_room_at_its_centroid_but_an_opening_in_its_horns():
     opening = crescent.opening()
     assert opening.clearance > 0.003
     assert crescent.room(opening.point) == pytest.approx(opening.clearance, abs=1e-9)
+
+
+def test_the_outer_radius_is_the_farthest_vertex_from_the_centroid():
+    t = np.linspace(0.0, 2 * math.pi, 24, endpoint=False)
+    ellipse = Loop(np.c_[0.03 * np.cos(t), 0.01 * np.sin(t), np.zeros_like(t)] + (0.2, -0.1, 0.4))
+    assert ellipse.outer_radius == pytest.approx(0.03, rel=1e-12)
+    assert ellipse.mean_radius < ellipse.outer_radius

@@ -308,9 +308,7 @@ class Grasp(Action):
         if self.within <= 0:
             return first
         robot, rope, side = self.scene.robot, self.scene.world.rope(), self.arm
-        world = self.scene.world
-        held = {v for v in world.held.values() if v is not None}
-        held |= {c + k for c in world.clamped for k in range(-self.core_gap, self.core_gap + 1)}
+        held = self._taken(self.core_gap)
         best, best_gap = first, float("inf")
         for k in range(self.within + 1):
             v = first + inward * k
@@ -318,20 +316,24 @@ class Grasp(Action):
                 break
             gap = float(np.linalg.norm(robot.hand_position(side, robot.solve_ik(side, rope[v], self.scene.q).q)
                                        - rope[v]))
-            if gap <= 0.5 * world.spec.grasp_tolerance:
+            if gap <= 0.5 * self.scene.world.spec.grasp_tolerance:
                 return v
             if gap < best_gap:
                 best, best_gap = v, gap
         return best
+
+    def _taken(self, gap: int) -> set[int]:
+        """Vertices held by a hand, or within ``gap`` of one the fixture pinches."""
+        world = self.scene.world
+        return {v for v in world.held.values() if v is not None} | {
+            c + k for c in world.clamped for k in range(-gap, gap + 1)}
 
     def _next_inward(self) -> int | None:
         """The vertex after the chosen one toward the knot, if it is at most ``inset + within`` from the end
         and neither hand nor the fixture holds it; else None."""
         index = self.scene.end_index(self.target)
         v = self.chosen + (1 if index == 0 else -1)
-        world = self.scene.world
-        taken = {h for h in world.held.values() if h is not None} | set(world.clamped)
-        if abs(v - index) > self.inset + self.within or not 0 <= v < world.vertices or v in taken:
+        if abs(v - index) > self.inset + self.within or not 0 <= v < self.scene.world.vertices or v in self._taken(0):
             return None
         return v
 
@@ -377,7 +379,7 @@ class Grasp(Action):
         index = self.vertex()
         scene = self.scene
         if not self.closed:
-            if self.patience is not None and self.within > 0 and scene.time - self.since > self.patience:
+            if self.patience is not None and scene.time - self.since > self.patience:
                 # traced in a 7_3 trial: the only vertex clear of the core was the end, out of reach, and the
                 # base crept round the table's edge toward it until the time limit
                 inner = self._next_inward()
@@ -855,7 +857,7 @@ def plan_around(scene: KnotScene, knot: str, end: str = "R0", approach: float = 
     rope, loop, plane = current
     c, n = plane.centroid, plane.normal
     through = pass_point(loop, hand_room(scene))  # where the insertion aims, as in plan_pass
-    radius = float(np.max(np.linalg.norm(loop.vertices - c, axis=1))) + rim
+    radius = loop.outer_radius + rim
     index = scene.end_index(end)
     x = rope[index]
     body = rope if index == 0 else rope[::-1]  # the moving end first
@@ -1124,7 +1126,7 @@ class Insertion(Action):
         h = float((x - centroid) @ n)
         if h >= 0:
             return []
-        radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
+        radius = loop.outer_radius
         side = x - centroid
         planned = self.rim_dir(self.scene) if self.rim_dir is not None else None
         if planned is not None:  # round the rim where the look-ahead said
@@ -1214,9 +1216,7 @@ class Insertion(Action):
     def wandered_off(self, loop: Loop, x: np.ndarray) -> bool:
         """Round the rim (a second pass): the hand at ``x`` is more than ``WANDERED`` loop radii from the loop's
         centroid (see :meth:`_missed`)."""
-        centroid = loop.plane().centroid
-        radius = float(np.max(np.linalg.norm(loop.vertices - centroid, axis=1)))
-        return self.rim_dir is not None and float(np.linalg.norm(x - centroid)) > WANDERED * radius
+        return self.rim_dir is not None and float(np.linalg.norm(x - loop.centroid)) > WANDERED * loop.outer_radius
 
     def _missed(self, loop: Loop, x: np.ndarray) -> bool:
         """The hand crossed the loop's plane outside the loop, and has not passed through it; or, round the rim
@@ -1236,7 +1236,7 @@ class Insertion(Action):
             return True
         if not crossed:
             return False
-        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
+        radius = loop.outer_radius
         offset = x - plane.centroid - h * plane.normal
         return float(np.linalg.norm(offset)) > radius
 

@@ -248,6 +248,14 @@ class RopeWorld:
     _ring_now: np.ndarray | None = None
     _forces: dict = field(default_factory=lambda: {"left": np.zeros(3), "right": np.zeros(3)})
     _forces_at: float = -1.0
+    hands_mocap: slice | list[int] = field(init=False)
+
+    def __post_init__(self) -> None:
+        # The hands' rows of ``data.mocap_pos``, in HANDS order: a slice when they are consecutive (as built), so
+        # every physics substep writes them without fancy indexing.
+        rows = [self.hand_mocap[side] for side in HANDS]
+        consecutive = rows == list(range(rows[0], rows[0] + len(rows)))
+        self.hands_mocap = slice(rows[0], rows[0] + len(rows)) if consecutive else rows
 
     # ------------------------------------------------------------ building
     @classmethod

@@ -233,7 +233,7 @@ def _nudge_once(step: str, log: EventLog, speed: float) -> Callable:
         out = rel - height * plane.normal
         norm = float(np.linalg.norm(out))
         out = out / norm if norm > 1e-9 else plane.axis1
-        radius = float(np.max(np.linalg.norm(loop.vertices - plane.centroid, axis=1)))
+        radius = loop.outer_radius
         ahead = -np.sign(height) * plane.normal if height != 0 else plane.normal  # toward the plane
         push = ahead if norm > radius + 0.02 else out
         return x + speed * push  # the push replaces the field's step

@@ -394,9 +394,7 @@ class KnotScene:
         # the hands move at constant speed through the tick: their mocap bodies follow the straight line from
         # where they were to where the arms put them, substep by substep (no jump at the tick)
         substeps = max(1, int(round(dt / self.world.spec.timestep)))
-        mocap = [self.world.hand_mocap[side] for side in HANDS]
-        if mocap == list(range(mocap[0], mocap[0] + len(mocap))):  # rows in a row: a slice copies without indexing
-            mocap = slice(mocap[0], mocap[0] + len(mocap))
+        mocap = self.world.hands_mocap
         start = np.array([before[side] for side in HANDS])
         fractions = np.arange(1, substeps + 1) / substeps
         path = start + fractions[:, None, None] * (self.world.data.mocap_pos[mocap] - start)
