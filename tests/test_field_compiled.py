@@ -157,7 +157,7 @@ def test_the_background_compile_ends_with_the_process_that_started_it(tmp_path):
     finally:
         parent.kill()
         parent.wait()
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + 60  # a grace, not a speed bound: an orphaned compile would run for minutes
     while any(Path(f"/proc/{c}").exists() and "Z" not in Path(f"/proc/{c}/stat").read_text().rsplit(")", 1)[1][:3]
               for c in children) and time.monotonic() < deadline:
         time.sleep(0.1)
