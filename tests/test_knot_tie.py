@@ -134,8 +134,8 @@ def test_7_3_s_second_pass_goes_round_the_pinched_rim_with_the_hand_holding_r0(n
 
 
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: its second pass round the "
-                                       "pinched rim of the rope loop does not make 7_3 (0_1 or 5_2 in each of its "
-                                       "five attempts); it ties 55-70 % of the randomised layouts (README)")
+                                       "pinched rim of the rope loop does not make 7_3; it ties 55-72 % of the "
+                                       "randomised layouts (README)")
 def test_7_3_ties(nominal_7_3):
     assert nominal_7_3.success, _why(nominal_7_3)
 
@@ -269,14 +269,16 @@ def test_the_ends_are_taken_for_tightening_clear_of_the_knots_core(robot):
 
 
 def test_an_end_the_arm_cannot_get_to_gives_way_to_the_next_vertex_toward_the_knot(robot):
-    """A trial layout (7_3, batch seed 0, trial 22) where in step 10 the only vertex of Rf's end clear of the
-    knot's core is the end itself, out of the arm's reach: the base, sent for it, crept round the table's edge
-    until the run's time limit. Now after ``grasp_patience`` the hand takes the next vertex toward the knot."""
+    """A trial layout (7_3, batch seed 0, trial 22, with the 4 cm draw 7_3 had then) where in step 10 the only
+    vertex of Rf's end clear of the knot's core is the end itself, out of the arm's reach: the base, sent for it,
+    crept round the table's edge until the run's time limit. Now after ``grasp_patience`` the hand takes the next
+    vertex toward the knot."""
     from robots.knotting.recipes import recipe
 
-    tune = recipe("7_3").tuning
+    then = recipe("7_3").tuned(draw=0.04)
+    tune = then.tuning
     layout = randomised("7_3", 0, 22)
-    result = tie("7_3", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world)
+    result = tie("7_3", robot=robot, layout=layout.scene, rope=layout.rope, world=layout.world, recipe=then)
     assert result.failed_step != "10", _why(result)
     step = next(s for s in result.steps if s.step == "10" and s.action == "grasp" and s.end_of_rope == "Rf")
     assert step.condition is Condition.REACHED_CLOSED and step.end - step.start > tune.grasp_patience
