@@ -171,9 +171,10 @@ RECIPES: dict[str, Recipe] = {
     # the second pass goes round the (pinched) rim 3 cm out: with the pinch let go after the pass, that tied 3 of
     # randomised trials 0-7, against 1 at 1.5 cm and 2 at 4.5 cm; four retries, not two: in 40 undisturbed trials
     # 16 second passes were retried: 6 tied at the first retry, none at the second or third, 1 at the fourth. A
-    # 7 cm draw: with 4 cm the wrap came off as step 10's grasp let R0's hand creep toward the knot (8 of 40
-    # undisturbed trials of seed 1 ended 5_2 after the second pass had made 7_3; 2 with 7 cm, 1 with 10 cm, but
-    # 10 cm leaves too little cord for the wrap: 23, 27 and 23 of those 40 tied with 4, 7 and 10 cm)
+    # 7 cm draw: with 4 cm the wrap came off as step 10's grasp let R0's hand creep toward the knot (of 40
+    # undisturbed trials of seed 1, 8 failed at the identification after a checked second pass, 6 of them 5_2;
+    # 2 with 7 cm, 1 with 10 cm, but 10 cm leaves too little cord for the wrap: 23, 27 and 23 of those 40 tied
+    # with 4, 7 and 10 cm)
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
                   layout=(("hold_shift", _R0_HIGHER),), tuning=Tuning(rim_again=0.03, insertion_retries=4, draw=0.07)),
 }
