@@ -409,3 +409,23 @@ def test_a_pass_without_a_plan_is_checked_against_the_knot_the_recipe_wants_afte
         root = build_tree(recipe(knot), scene, EventLog.empty())
         passes = [node for node in root.iterate() if isinstance(node, Insertion) and node.step == "7"]
         assert [node.expect(scene) for node in passes] == wanted
+
+
+def test_every_grasp_gives_up_after_its_recipes_grasp_timeout():
+    """In 6 of 160 randomised 7_3 trials step 10's grasp of Rf timed out at 20 s (the base, stepping only as far
+    as R0's hand keeps its hold, walks round the table for it); given the time they closed after 20.2-25.8 s.
+    7_3's recipe gives every grasp 45 s; the other knots keep 20 s. No grasp of the tree keeps a timeout of its own."""
+    from robots import load_nao
+    from robots.knotting.actions import Grasp
+    from robots.knotting.events import EventLog
+    from robots.knotting.recipes import recipe
+    from robots.knotting.scene import KnotScene
+    from robots.knotting.tree import build_tree
+
+    robot = load_nao()
+    assert recipe("7_3").tuning.grasp_timeout >= 25.8 > recipe("3_1").tuning.grasp_timeout
+    for knot in ("3_1", "7_3"):
+        root = build_tree(recipe(knot), KnotScene.create(robot=robot), EventLog.empty())
+        grasps = [node for node in root.iterate() if isinstance(node, Grasp)]
+        assert {node.step for node in grasps} == {"2", "4", "5", "9", "10"}
+        assert {node.timeout for node in grasps} == {recipe(knot).tuning.grasp_timeout}, knot

@@ -68,6 +68,7 @@ class Tuning:
             vertex before it tries the next one out.
         grasp_patience: How long [s] steps 9 and 10 try for a vertex of a rope end before they take the next
             one toward the knot (the arm and the base may never get there).
+        grasp_timeout: Longest a grasp may take [s], from setting out to holding its end where the step needs it.
         tighten_timeout: Longest a tightening may take [s].
         route_offset: Candidate ways down through the ring pass this fraction of its radius off its centre [-].
         route_directions: How many such offset ways (evenly round the ring) the pass planner tries [-].
@@ -108,6 +109,7 @@ class Tuning:
     follow_ahead: float = 0.02
     regrip_patience: float = 1.0
     grasp_patience: float = 15.0
+    grasp_timeout: float = 20.0
     tighten_timeout: float = 30.0
     route_offset: float = 0.5
     route_directions: int = 8
@@ -175,8 +177,12 @@ RECIPES: dict[str, Recipe] = {
     # undisturbed trials of seed 1, 8 failed at the identification after a checked second pass, 6 of them 5_2;
     # 2 with 7 cm, 1 with 10 cm, but 10 cm leaves too little cord for the wrap: 23, 27 and 23 of those 40 tied
     # with 4, 7 and 10 cm)
+    # 45 s for a grasp (three vertices' ``grasp_patience``), not 20: after the second pass the base, stepping only
+    # as far as R0's hand keeps its hold, walks further round the table for Rf; in 6 of 160 randomised trials
+    # step 10's grasp timed out at 20 s, and given the time it closed after 20.2-25.8 s (4 of the 6 then tied)
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
-                  layout=(("hold_shift", _R0_HIGHER),), tuning=Tuning(rim_again=0.03, insertion_retries=4, draw=0.07)),
+                  layout=(("hold_shift", _R0_HIGHER),),
+                  tuning=Tuning(rim_again=0.03, insertion_retries=4, draw=0.07, grasp_timeout=45.0)),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 

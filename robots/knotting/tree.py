@@ -206,7 +206,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
         name = label(step)
         if step == 2:
             grasp = Grasp(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf", reach=tune.reach,
-                          base=approach)
+                          base=approach, timeout=tune.grasp_timeout)
             insert = Insertion("3 insert Rf through ring", scene, "3", "right", log, end="Rf", target=Target.RING,
                                hysteresis=tune.ring_hysteresis, nudge=nudge.get("3"))
             pair = _sequence("2,3", grasp, insertion_with_retry("3", insert))
@@ -218,12 +218,13 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             steps.append(_sequence(
                 "4 hand-over Rf",
                 Carry(f"{name} bring Rf to arm 1", scene, "4", "right", log, end="Rf", via=(handover_point,)),
-                Grasp(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=(hold_l,)),
+                Grasp(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=(hold_l,),
+                      timeout=tune.grasp_timeout),
                 Release(f"{name} release Rf (arm 2)", scene, "4", "right", log, away=tune.backoff_4)))
         elif step == 5:
             steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0", reach=tune.reach,
                                base=approach, via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r),
-                               other_lift=hold_l))
+                               other_lift=hold_l, timeout=tune.grasp_timeout))
         elif step == 6:
             build = py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
                 TurnBase(f"{name}.1 turn base", scene, "6.1", "base", log, approach=approach,
@@ -398,7 +399,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 f"{name} hand-over R0",
                 Grasp(f"{name} grasp R0", scene, "9", "left", log, target="R0", inset=tune.handover_inset,
                       within=tune.reach_within, core_gap=tune.grasp_inset, patience=tune.grasp_patience,
-                      reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp),
+                      reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp,
+                      timeout=tune.grasp_timeout),
                 Release(f"{name} release R0", scene, "9", "right", log, away=(0.0, 0.0, tune.backoff_up),
                         choose=lambda scene, memo=inserter: memo["from"])))
         elif step == 10:
@@ -416,7 +418,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 f"{name} grasp Rf, tighten",
                 Grasp(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", within=tune.reach_within,
                       core_gap=tune.grasp_inset, patience=tune.grasp_patience, reach=tune.reach, base=approach,
-                      detour=True, ride=False, choose=free_arm("right")),
+                      detour=True, ride=False, choose=free_arm("right"), timeout=tune.grasp_timeout),
                 Recover(f"{name} (re-tighten if loose)", _sequence(f"{name} pull", retry, tighten), log, scene,
                         Fallback.RETIGHTEN, {Condition.LOOSE}, tune.retightens)))
         else:
