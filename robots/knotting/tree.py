@@ -51,6 +51,7 @@ ends apart until the cord's tension at both hands reaches the tuning's
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -189,6 +190,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     misjudged: list[bool] = []  # the misjudge fault has acted (it acts once)
     hold_l = hold_point("left")
     hold_r = hold_point("right")
+    grasp_for = functools.partial(Grasp, timeout=tune.grasp_timeout)  # every grasp of the tree, the recipe's limit
 
     def label(step: int) -> str:
         count[step] = count.get(step, 0) + 1
@@ -205,8 +207,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             continue
         name = label(step)
         if step == 2:
-            grasp = Grasp(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf", reach=tune.reach,
-                          base=approach, timeout=tune.grasp_timeout)
+            grasp = grasp_for(f"{name} grasp Rf (arm 2)", scene, "2", "right", log, target="Rf", reach=tune.reach,
+                              base=approach)
             insert = Insertion("3 insert Rf through ring", scene, "3", "right", log, end="Rf", target=Target.RING,
                                hysteresis=tune.ring_hysteresis, nudge=nudge.get("3"))
             pair = _sequence("2,3", grasp, insertion_with_retry("3", insert))
@@ -218,13 +220,12 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
             steps.append(_sequence(
                 "4 hand-over Rf",
                 Carry(f"{name} bring Rf to arm 1", scene, "4", "right", log, end="Rf", via=(handover_point,)),
-                Grasp(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=(hold_l,),
-                      timeout=tune.grasp_timeout),
+                grasp_for(f"{name} grasp Rf (arm 1)", scene, "4", "left", log, target="Rf", lift=(hold_l,)),
                 Release(f"{name} release Rf (arm 2)", scene, "4", "right", log, away=tune.backoff_4)))
         elif step == 5:
-            steps.append(Grasp(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0", reach=tune.reach,
-                               base=approach, via=(above_ring, below_ring), lift=(below_ring, above_ring, hold_r),
-                               other_lift=hold_l, timeout=tune.grasp_timeout))
+            steps.append(grasp_for(f"{name} grasp R0 (arm 2)", scene, "5", "right", log, target="R0",
+                                   reach=tune.reach, base=approach, via=(above_ring, below_ring),
+                                   lift=(below_ring, above_ring, hold_r), other_lift=hold_l))
         elif step == 6:
             build = py_trees.composites.Selector(f"{name} rope loop", memory=True, children=[
                 TurnBase(f"{name}.1 turn base", scene, "6.1", "base", log, approach=approach,
@@ -397,10 +398,9 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
 
             steps.append(_sequence(
                 f"{name} hand-over R0",
-                Grasp(f"{name} grasp R0", scene, "9", "left", log, target="R0", inset=tune.handover_inset,
-                      within=tune.reach_within, core_gap=tune.grasp_inset, patience=tune.grasp_patience,
-                      reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp,
-                      timeout=tune.grasp_timeout),
+                grasp_for(f"{name} grasp R0", scene, "9", "left", log, target="R0", inset=tune.handover_inset,
+                          within=tune.reach_within, core_gap=tune.grasp_inset, patience=tune.grasp_patience,
+                          reach=tune.reach, base=approach, detour=True, ride=False, choose=choose_grasp),
                 Release(f"{name} release R0", scene, "9", "right", log, away=(0.0, 0.0, tune.backoff_up),
                         choose=lambda scene, memo=inserter: memo["from"])))
         elif step == 10:
@@ -416,9 +416,9 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 After(f"{name} not loose", log, {Condition.LOOSE}), regrip])
             steps.append(_sequence(
                 f"{name} grasp Rf, tighten",
-                Grasp(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", within=tune.reach_within,
-                      core_gap=tune.grasp_inset, patience=tune.grasp_patience, reach=tune.reach, base=approach,
-                      detour=True, ride=False, choose=free_arm("right"), timeout=tune.grasp_timeout),
+                grasp_for(f"{name} grasp Rf", scene, "10", "right", log, target="Rf", within=tune.reach_within,
+                          core_gap=tune.grasp_inset, patience=tune.grasp_patience, reach=tune.reach, base=approach,
+                          detour=True, ride=False, choose=free_arm("right")),
                 Recover(f"{name} (re-tighten if loose)", _sequence(f"{name} pull", retry, tighten), log, scene,
                         Fallback.RETIGHTEN, {Condition.LOOSE}, tune.retightens)))
         else:
