@@ -140,6 +140,19 @@ def test_7_3_ties(nominal_7_3):
     assert nominal_7_3.success, _why(nominal_7_3)
 
 
+def test_7_3_ties_the_first_layout_of_the_readme_batch():
+    """The README's 7_3 rows are ``knotfield tie 7_3 --trials 40 --seed 0``; their first undisturbed trial (not
+    picked: the first draw) ties with gravity on, certain, the cord clear of itself, as its row records. A change
+    that loses it also changes the table, which is then measured again."""
+    from robots.knotting.trials import TrialTask, run_trial
+
+    row = run_trial(TrialTask("7_3", "none", seed=0, trial=0))
+    assert row["success"], (row["failed_step"], row["reason"])
+    assert row["identified"] == "7_3" and row["certainty"] >= CERTAIN
+    assert row["fallbacks"] == ""  # both passes made their knot at the first attempt
+    assert row["min_self_distance_diameters"] >= 0.9, row["min_self_distance_step"]
+
+
 @pytest.mark.parametrize("disturb", ["wave-perpendicular:0.2", "wave-parallel:0.2"])
 def test_the_trefoil_ties_under_the_papers_disturbance(robot, disturb):
     """A cosine wave of 1/5 of the ring's radius, perpendicular and parallel to it (the paper's case)."""
