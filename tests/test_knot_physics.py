@@ -391,6 +391,47 @@ def test_a_second_pass_that_wanders_off_round_the_outside_of_the_loop_has_missed
     assert retrace.points == [] and not insertion.retraced  # the next attempt stages again
 
 
+def test_a_second_pass_keeps_its_rim_waypoint_while_the_base_walks_to_where_the_pass_was_planned_from():
+    """Traced in 7_3 trials: the base was still walking to where the second pass was planned from when the hand
+    stalled at a rim waypoint out of reach from the base on its way; the hand gave it up after the patience, cut
+    through the loop's disk for the start point and undid the first pass. Round the rim the patience runs only
+    once the base stands where it was sent; a first pass gives a waypoint up after the patience all the same."""
+    from robots import BasePose, load_nao
+    from robots.knotting.actions import Insertion
+    from robots.knotting.events import EventLog
+    from robots.knotting.scene import KnotScene
+
+    scene = KnotScene.create(robot=load_nao())
+    loop = scene.ring()
+    plane = loop.plane()
+    stuck = plane.centroid - 0.03 * plane.normal + 0.06 * plane.axis1  # far side, making no headway
+    pose = scene.robot.base_pose
+    walk_to = np.array([pose.x - 0.3 * np.cos(pose.yaw), pose.y - 0.3 * np.sin(pose.yaw), pose.yaw])  # back off
+    ticks = int(round(0.45 / scene.spec.control_dt))  # 0.45 s: beyond the patience (0.3 s), short of twice it
+
+    def stalled_at_rim(rim_dir):
+        insertion = Insertion("insert", scene, "7", "left", EventLog.empty(), end="R0", rim_dir=rim_dir,
+                              patience=0.3)
+        insertion.start()
+        insertion.entry, insertion.side_dir, insertion.route = plane.normal, plane.axis1, []
+        insertion.detour = [(0.08, -0.03), (0.08, 0.03)]  # round the rim: the far side, then the entry side
+        scene.base_ref = walk_to.copy()
+        insertion.base_goal = walk_to.copy()
+        for _ in range(ticks):
+            insertion._stage(loop, stuck)
+        return insertion
+
+    assert len(stalled_at_rim(None).detour) == 1  # a first pass: given up after the patience
+    assert not scene.base_settled()
+    second = stalled_at_rim(lambda s: plane.axis1)
+    assert len(second.detour) == 2  # kept: the base is still on its way
+    scene.robot.base_pose = BasePose(*map(float, walk_to))
+    assert scene.base_settled()
+    for _ in range(ticks):
+        second._stage(loop, stuck)
+    assert len(second.detour) == 1  # the base stands where it was sent: out of reach still, given up
+
+
 def test_a_pass_without_a_plan_is_checked_against_the_knot_the_recipe_wants_after_it():
     """With no rope loop to plan on (no way through types as the knot), a pass is made blind; its check then
     expects the recipe's stage, so a wrong knot is undone and made again (traced in a 7_3 trial: a second pass with

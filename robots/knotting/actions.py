@@ -1183,8 +1183,12 @@ class Insertion(Action):
             goal = self.start_point(loop) if not self.detour else self.waypoint(loop, self.detour[0])
         self.scene.refs[self.side] = goal
         gap = float(np.linalg.norm(x - goal))
-        # on from a waypoint the hand stopped getting closer to (the arm's reach, or the rope pulling back)
-        stalled = self.stall.update(gap, self.dt)
+        # on from a waypoint the hand stopped getting closer to (the arm's reach, or the rope pulling back); round
+        # the rim not while the base still walks to where the pass was planned from (traced in 7_3 trials: a rim
+        # waypoint 7 cm out of reach from the base on its way was given up after the patience, and the hand cut
+        # through the loop's disk for the start point, which undid the first pass)
+        walking = self.rim_dir is not None and self.base_goal is not None and not self.scene.base_settled()
+        stalled = not walking and self.stall.update(gap, self.dt)
         if gap < 0.006 or stalled:
             self.stall.reset()
             if self.route:
