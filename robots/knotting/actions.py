@@ -983,7 +983,8 @@ class Insertion(Action):
     reaches. Like every holding hand it gives way when the cord pulls or pushes
     it harder than the scene's grip limit (the field controller goes on from
     where the hand is). ``patience`` [s]: how long the hand may make no headway
-    toward a staging waypoint before it goes on to the next.
+    toward a staging waypoint before it goes on to the next (round the rim,
+    counted only once the base stands where the pass sent it).
 
     A miss (the path crosses the loop's plane outside the loop) fails with
     :attr:`Condition.MISSED_LOOP`. With ``expect`` (a function of the scene
