@@ -432,6 +432,77 @@ def test_a_second_pass_keeps_its_rim_waypoint_while_the_base_walks_to_where_the_
     assert len(second.detour) == 1  # the base stands where it was sent: out of reach still, given up
 
 
+def test_a_second_pass_held_at_the_loop_s_middle_is_retried_once_blocked_and_its_retrace_stops_where_held():
+    """Traced in 7_3 trials: a second pass's hand at the loop's middle, on its reference, pressed on the cord of the
+    first pass and made no headway for 14-15 s until the 20 s timeout, which the tree does not retry (in one the
+    base, stepping along, walked 1.4 m off). With ``blocked`` [s] such a field phase fails as blocked, which the
+    tree retries, and its retrace stops where the cord holds the hand; a pass without it (every first pass) runs
+    on, and so does its retrace."""
+    from robots import load_nao
+    from robots.knotting.actions import Insertion, Recover, Retrace
+    from robots.knotting.events import Condition, EventLog
+    from robots.knotting.recipes import recipe
+    from robots.knotting.scene import KnotScene
+    from robots.knotting.tree import build_tree
+
+    scene = KnotScene.create(robot=load_nao())
+    world = scene.world
+    rf = world.vertices - 1
+    world.set_hand("right", world.rope()[rf], 0.0)
+    world.grasp("right", rf)
+    plane = scene.ring().plane()
+    world.set_hand("right", plane.centroid + 0.005 * plane.normal, 0.0)  # at the middle, never getting through
+    ticks = int(round(1.2 / scene.spec.control_dt))  # 1.2 s: beyond a patience of 1 s
+
+    def pressed(blocked):
+        """How the pass ends and after how many ticks (None: still running after 1.2 s)."""
+        log = EventLog.empty()
+        insertion = Insertion("insert", scene, "7", "right", log, receiver=False, blocked=blocked)
+        insertion.start()
+        for tick in range(ticks):
+            status = insertion.run()
+            if status != Status.RUNNING:
+                return status, tick, insertion, log
+        return None, ticks, insertion, log
+
+    status, tick, insertion, log = pressed(1.0)
+    assert status == Status.FAILURE and log.steps[-1].condition is Condition.BLOCKED
+    assert tick * scene.spec.control_dt == pytest.approx(1.0, abs=0.05)
+    assert insertion.failed_path is not None  # for the retrace
+    assert pressed(None)[0] is None
+
+    # its retrace: held by the cord on the far side, the hand stops after the patience instead of being given each
+    # of its 68 waypoints back in turn (0.3 s each: the 20 s timeout, traced in a 7_3 trial)
+    far = plane.centroid - 0.03 * plane.normal
+    world.set_hand("right", far, 0.0)
+    path = np.linspace(plane.centroid + 0.03 * plane.normal, far, 200)
+
+    def held_back(blocked):
+        log = EventLog.empty()
+        insertion = Insertion("insert", scene, "7", "right", log, receiver=False, blocked=blocked)
+        insertion.start()
+        insertion.failed_path = path
+        retrace = Retrace("retrace", scene, "7", "right", log, insertion)
+        retrace.start()
+        assert len(retrace.points) == 68
+        for tick in range(ticks):
+            if retrace.run() != Status.RUNNING:
+                return tick, log.steps[-1]
+        return None, None
+
+    tick, record = held_back(1.0)
+    assert tick * scene.spec.control_dt == pytest.approx(1.0, abs=0.05)
+    assert record.condition is Condition.TRAJECTORY_DONE and record.detail == "stopped 60 mm short"
+    assert held_back(None) == (None, None)
+
+    tune = recipe("7_3").tuning
+    root = build_tree(recipe("7_3"), KnotScene.create(robot=load_nao()), EventLog.empty())
+    passes = [node for node in root.iterate() if isinstance(node, Insertion) and node.step == "7"]
+    assert [node.blocked for node in passes] == [None, tune.blocked_patience]
+    retried = [node for node in root.iterate() if isinstance(node, Recover) and passes[1] in node.iterate()]
+    assert len(retried) == 1 and Condition.BLOCKED in retried[0].conditions
+
+
 def test_a_pass_without_a_plan_is_checked_against_the_knot_the_recipe_wants_after_it():
     """With no rope loop to plan on (no way through types as the knot), a pass is made blind; its check then
     expects the recipe's stage, so a wrong knot is undone and made again (traced in a 7_3 trial: a second pass with

@@ -791,6 +791,7 @@ class AroundPlan:
 
 AIM_GRID = 0.006  # [m] spacing of the points of the loop's disk a second pass's look-ahead types
 WANDERED = 2.0  # [loop radii] from its centroid: a second pass's field phase that went this far has missed
+BLOCKED_HEADWAY = 0.005  # [m] a second pass's hand gaining less in its blocked patience is blocked (~5 % of its pace)
 
 
 def rim_vertex(rope: np.ndarray, pair: tuple[int, int], centroid: np.ndarray, direction: np.ndarray) -> int:
@@ -987,7 +988,10 @@ class Insertion(Action):
     counted only once the base stands where the pass sent it).
 
     A miss (the path crosses the loop's plane outside the loop) fails with
-    :attr:`Condition.MISSED_LOOP`. With ``expect`` (a function of the scene
+    :attr:`Condition.MISSED_LOOP`; with ``blocked`` [s], a field phase that has
+    made less than ``BLOCKED_HEADWAY`` of headway through the loop for that long
+    fails with :attr:`Condition.BLOCKED` (and its retrace stops where it gets
+    no nearer the way back's end for that long). With ``expect`` (a function of the scene
     giving the knot the pass was planned to make, or None), a pass whose rope
     random closures then type as another knot fails with
     :attr:`Condition.WRONG_KNOT` (e.g. the tail slid back out, or a strand of
@@ -1009,7 +1013,8 @@ class Insertion(Action):
                  rim_side: str = "hand", rim_dir: Callable[[KnotScene], np.ndarray | None] | None = None,
                  patience: float = 1.0, descend: float = 0.0, draw: float = 0.0,
                  follow: tuple[float, float] | None = None, follow_patience: float = 0.4,
-                 follow_ahead: float = 0.02, expect: Callable[[KnotScene], str | None] | None = None,
+                 follow_ahead: float = 0.02, blocked: float | None = None,
+                 expect: Callable[[KnotScene], str | None] | None = None,
                  replan: Callable[[KnotScene, str], None] | None = None,
                  settle: tuple[float, float] | None = None,
                  nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None,
@@ -1018,7 +1023,7 @@ class Insertion(Action):
         self.reach, self.base, self.rim, self.rim_side, self.rim_dir = reach, base, rim, rim_side, rim_dir
         self.aim = aim
         self.follow, self.follow_patience, self.follow_ahead = follow, follow_patience, follow_ahead
-        self.patience = patience
+        self.patience, self.blocked = patience, blocked
         self.end, self.target, self.hysteresis, self.standoff = end, Target(target), hysteresis, standoff
         self.receiver = receiver
         self.params = params
@@ -1066,6 +1071,7 @@ class Insertion(Action):
         self.other_local = None
         self.stall = Stall(self.patience, 1e-4)
         self.headway = Stall(self.follow_patience, 5e-4)
+        self.blocking = None if self.blocked is None else Stall(self.blocked, BLOCKED_HEADWAY)
         self.side_of_plane = None
         self.path: list[np.ndarray] = []
         self.drawing: np.ndarray | None = None
@@ -1281,6 +1287,11 @@ class Insertion(Action):
         if self._missed(oriented, x):
             self.failed_path = np.array(self.path)
             return self.finish(Status.FAILURE, Condition.MISSED_LOOP)
+        if self.blocking is not None:
+            plane = oriented.plane()
+            if self.blocking.update(-float((x - plane.centroid) @ plane.normal), self.dt):
+                self.failed_path = np.array(self.path)
+                return self.finish(Status.FAILURE, Condition.BLOCKED, f"for {self.blocked:.1f} s")
         reference = self.controller.step(x, oriented)
         if reference is None:
             if self.controller.stop_reason is field.StopReason.FIELD_PEAK:
@@ -1326,7 +1337,12 @@ class Retrace(Action):
     field phase started. A hand still on the entry side of the loop as it is
     now (the loop slid ahead of it) backs straight off the loop along its
     normal, to the insertion's approach distance: the loop has moved since,
-    and the recorded path would now take the end through it.
+    and the recorded path would now take the end through it. After a pass with
+    a ``blocked`` patience the hand stops where it has got less than
+    ``BLOCKED_HEADWAY`` nearer the way back's end for that long (traced in a 7_3
+    trial: the cord held the hand and it was given each of 60 waypoints in turn
+    until the 20 s timeout, which the tree does not retry); the next attempt
+    starts from there.
     """
 
     action = "retrace"
@@ -1342,6 +1358,8 @@ class Retrace(Action):
         self.points = [] if path is None else self.way_back(path)
         self.insertion.retraced = bool(self.points)
         self.stall = Stall(0.3, 5e-4)
+        blocked = self.insertion.blocked
+        self.headway = None if blocked is None else Stall(blocked, BLOCKED_HEADWAY)
 
     def way_back(self, path: np.ndarray) -> list[np.ndarray]:
         """The retrace's waypoints [m] from where the hand is now."""
@@ -1362,7 +1380,11 @@ class Retrace(Action):
             return Status.SUCCESS  # first attempt: nothing to undo (no step record)
         goal = self.points[0]
         self.scene.refs[self.side] = goal
-        gap = float(np.linalg.norm(self.scene.hand(self.side) - goal))
+        x = self.scene.hand(self.side)
+        if self.headway is not None and self.headway.update(float(np.linalg.norm(x - self.points[-1])), self.dt):
+            return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE,
+                               f"stopped {1000 * float(np.linalg.norm(x - self.points[-1])):.0f} mm short")
+        gap = float(np.linalg.norm(x - goal))
         if gap < 0.004 or self.stall.update(gap, self.dt):
             self.points.pop(0)
             self.stall.reset()

@@ -25,6 +25,7 @@ class Condition(enum.StrEnum):
     INSERTION_STOPPED = "insertion_stopped"  # insertion: the field controller stopped otherwise
     MISSED_LOOP = "missed_loop"  # insertion: the field peaked but the hand never passed through
     WRONG_KNOT = "wrong_knot"  # insertion: through the loop, but the rope is not the knot the pass was planned for
+    BLOCKED = "blocked"  # insertion round the rim: the hand made no headway through the loop for its patience
     ROPE_DROPPED = "rope_dropped"  # the hand no longer holds the end it carries
     NO_LOOP = "no_loop"  # no target loop could be found
     CROSSING_HELD = "crossing_held"  # fixture: clamped the rope's crossing
@@ -47,6 +48,7 @@ CONDITION_TEXT: dict[Condition, str] = {
     Condition.INSERTION_STOPPED: "insertion stopped",
     Condition.MISSED_LOOP: "missed the loop",
     Condition.WRONG_KNOT: "passed through, not the knot planned",
+    Condition.BLOCKED: "no headway through the loop",
     Condition.ROPE_DROPPED: "rope dropped",
     Condition.NO_LOOP: "no target loop",
     Condition.CROSSING_HELD: "crossing held",

@@ -62,6 +62,12 @@ class Tuning:
         again_patience: The same for a second pass [s].
         follow_patience: How long [s] the hand of step 7 may make no headway through the loop (the arm's
             reach) before the base steps along.
+        blocked_patience: How long [s] the hand of a second pass (7_3) may gain less than
+            ``actions.BLOCKED_HEADWAY`` through the loop, the base stepping along or not, before the pass counts
+            as blocked and is retried; its retrace stops where it gets no nearer for as long (traced: hands held
+            at the loop's middle by the cord for 14-15 s until the 20 s timeout; the longest such wait in the 19
+            second-pass field phases of 12 undisturbed trials, 11 of which tied, was 2.4 s; 6 s tied 112 of the
+            README's 160 randomised trials against 115 with 4 s).
         follow_ahead: The base then brings the point this far [m] on along the field path within the arm's
             reach (at ``reach``).
         regrip_patience: How long [s] a hand re-grasping nearer the knot may make no headway toward a
@@ -106,6 +112,7 @@ class Tuning:
     staging_patience: float = 1.0
     again_patience: float = 0.3
     follow_patience: float = 0.4
+    blocked_patience: float = 4.0
     follow_ahead: float = 0.02
     regrip_patience: float = 1.0
     grasp_patience: float = 15.0

@@ -199,7 +199,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     def insertion_with_retry(name: str, insertion: Insertion) -> Recover:
         retrace = Retrace(f"{name} retrace", scene, insertion.step, insertion.arm, log, insertion)
         return Recover(f"{name} (retry if missed)", _sequence(f"{name} attempt", retrace, insertion), log, scene,
-                       Fallback.RETRY_INSERTION, {Condition.MISSED_LOOP, Condition.WRONG_KNOT},
+                       Fallback.RETRY_INSERTION, {Condition.MISSED_LOOP, Condition.WRONG_KNOT, Condition.BLOCKED},
                        tune.insertion_retries)
 
     for step in recipe.steps:
@@ -329,6 +329,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 patience=tune.again_patience if again else tune.staging_patience,
                 params=InsertionParams(1.0, 1.0, tune.again_speed * gamma) if again else None,
                 reach=tune.reach if again else None, follow=tune.reach, follow_patience=tune.follow_patience,
+                blocked=tune.blocked_patience if again else None,
                 follow_ahead=tune.follow_ahead, base=approach, choose=holder_of("R0", "right"),
                 draw=tune.draw, expect=expected, replan=replan, settle=(tune.settle_speed, tune.settle_patience),
                 nudge=nudge.get(name))
