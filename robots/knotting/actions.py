@@ -14,13 +14,14 @@ and cleans up in py_trees' ``terminate()`` (also when a parent interrupts it):
 | TurnBase | base rotates about the point between the hands, hands fixed in the torso frame | trajectory done |
 | HoldCrossing | the fixture pinches the rope's crossing (and twists) | clamped |
 | Insertion | ``field.InsertionController`` on the loop as it is now | passed through, |B| fell (1-h) below its peak |
-| Retrace | back along the path of an insertion that missed or made the wrong knot | back at its start |
+| Retrace | back along the path of a missed, blocked or wrong-knot pass | back at its start (a second pass: or held) |
 | Regrip | the fixture pinches the held end, the hand goes nearer the knot | closed there (or on its old place) |
 | Tighten | both hands draw their ends apart | the cord's tension at both hands reaches ``tension`` [N] |
 
 Insertion fails when the hand no longer holds its end (dropped), when the
 path crosses the loop's plane outside the loop (missed), when the rope after
-the pass is not the knot planned (wrong knot) or after a timeout;
+the pass is not the knot planned (wrong knot), when a second pass makes no
+headway through the loop (blocked) or after a timeout;
 where the arm's reach ends the base steps along (``follow``).
 Progress toward a goal is judged by one helper, :class:`Stall`.
 """
