@@ -1341,9 +1341,9 @@ class Retrace(Action):
     and the recorded path would now take the end through it. After a pass with
     a ``blocked`` patience the hand stops where it has got less than
     ``BLOCKED_HEADWAY`` nearer the way back's end for that long (traced in a 7_3
-    trial: the cord held the hand and it was given each of 60 waypoints in turn
-    until the 20 s timeout, which the tree does not retry); the next attempt
-    starts from there.
+    trial: the cord held the hand and it was given each of its waypoints in
+    turn, 0.3 s each, until the 20 s timeout, which the tree does not retry);
+    the next attempt starts from there.
     """
 
     action = "retrace"
@@ -1382,9 +1382,9 @@ class Retrace(Action):
         goal = self.points[0]
         self.scene.refs[self.side] = goal
         x = self.scene.hand(self.side)
-        if self.headway is not None and self.headway.update(float(np.linalg.norm(x - self.points[-1])), self.dt):
-            return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE,
-                               f"stopped {1000 * float(np.linalg.norm(x - self.points[-1])):.0f} mm short")
+        short = float(np.linalg.norm(x - self.points[-1]))  # [m] from the way back's end
+        if self.headway is not None and self.headway.update(short, self.dt):
+            return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE, f"stopped {1000 * short:.0f} mm short")
         gap = float(np.linalg.norm(x - goal))
         if gap < 0.004 or self.stall.update(gap, self.dt):
             self.points.pop(0)
