@@ -178,8 +178,9 @@ RECIPES: dict[str, Recipe] = {
     # length to reach the rope's loop
     "5_2": Recipe("5_2", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 10), layout=(("hold_shift", _R0_HIGHER),)),
     # the second pass goes round the (pinched) rim 3 cm out: with the pinch let go after the pass, that tied 3 of
-    # randomised trials 0-7, against 1 at 1.5 cm and 2 at 4.5 cm; four retries, not two: in 40 undisturbed trials
-    # 16 second passes were retried: 6 tied at the first retry, none at the second or third, 1 at the fourth. A
+    # randomised trials 0-7, against 1 at 1.5 cm and 2 at 4.5 cm; six retries, not two: in 40 undisturbed trials
+    # 16 second passes were retried: 6 tied at the first retry, none at the second or third, 1 at the fourth; of
+    # the 34 of 160 randomised runs that failed at step 7 after four retries, a fifth and sixth tied 3. A
     # 7 cm draw: with 4 cm the wrap came off as step 10's grasp let R0's hand creep toward the knot (of 40
     # undisturbed trials of seed 1, 8 failed at the identification after a checked second pass, 6 of them 5_2;
     # 2 with 7 cm, 1 with 10 cm, but 10 cm leaves too little cord for the wrap: 23, 27 and 23 of those 40 tied
@@ -189,7 +190,7 @@ RECIPES: dict[str, Recipe] = {
     # step 10's grasp timed out at 20 s, and given the time it closed after 20.2-25.8 s (4 of the 6 then tied)
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
                   layout=(("hold_shift", _R0_HIGHER),),
-                  tuning=Tuning(rim_again=0.03, insertion_retries=4, draw=0.07, grasp_timeout=45.0)),
+                  tuning=Tuning(rim_again=0.03, insertion_retries=6, draw=0.07, grasp_timeout=45.0)),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 
