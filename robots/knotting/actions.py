@@ -1211,8 +1211,7 @@ class Insertion(Action):
         [s] (the arm's reach): it shifts, keeping its heading, so the point ``follow_ahead`` [m] on along the
         field path sits at torso (``follow[0]``, +-``follow[1]``) of the hand; the scene keeps it off the
         table."""
-        plane = loop.plane()
-        if not self.headway.update(-float((x - plane.centroid) @ plane.normal), self.dt):
+        if not self.headway.update(self.ahead_of_plane(loop, x), self.dt):
             return
         step = reference - x
         ahead = x + self.follow_ahead * step / max(float(np.linalg.norm(step)), 1e-9)
@@ -1224,6 +1223,13 @@ class Insertion(Action):
         self.scene.base_ref = np.array([float(xy[0]), float(xy[1]), yaw])
         if self.base is not None:
             self.base.shift(xy - self.scene.ring().centroid[:2])
+
+    @staticmethod
+    def ahead_of_plane(loop: Loop, x: np.ndarray) -> float:
+        """How far [m] the plane of ``loop`` (oriented for this pass) still lies ahead of the hand at ``x``: it
+        falls as the hand makes headway through the loop."""
+        plane = loop.plane()
+        return -float((x - plane.centroid) @ plane.normal)
 
     def wandered_off(self, loop: Loop, x: np.ndarray) -> bool:
         """Round the rim (a second pass): the hand at ``x`` is more than ``WANDERED`` loop radii from the loop's
@@ -1288,11 +1294,9 @@ class Insertion(Action):
         if self._missed(oriented, x):
             self.failed_path = np.array(self.path)
             return self.finish(Status.FAILURE, Condition.MISSED_LOOP)
-        if self.blocking is not None:
-            plane = oriented.plane()
-            if self.blocking.update(-float((x - plane.centroid) @ plane.normal), self.dt):
-                self.failed_path = np.array(self.path)
-                return self.finish(Status.FAILURE, Condition.BLOCKED, f"for {self.blocked:.1f} s")
+        if self.blocking is not None and self.blocking.update(self.ahead_of_plane(oriented, x), self.dt):
+            self.failed_path = np.array(self.path)
+            return self.finish(Status.FAILURE, Condition.BLOCKED, f"for {self.blocked:.1f} s")
         reference = self.controller.step(x, oriented)
         if reference is None:
             if self.controller.stop_reason is field.StopReason.FIELD_PEAK:
@@ -1360,7 +1364,7 @@ class Retrace(Action):
         self.insertion.retraced = bool(self.points)
         self.stall = Stall(0.3, 5e-4)
         blocked = self.insertion.blocked
-        self.headway = None if blocked is None else Stall(blocked, BLOCKED_HEADWAY)
+        self.blocking = None if blocked is None else Stall(blocked, BLOCKED_HEADWAY)
 
     def way_back(self, path: np.ndarray) -> list[np.ndarray]:
         """The retrace's waypoints [m] from where the hand is now."""
@@ -1383,7 +1387,7 @@ class Retrace(Action):
         self.scene.refs[self.side] = goal
         x = self.scene.hand(self.side)
         short = float(np.linalg.norm(x - self.points[-1]))  # [m] from the way back's end
-        if self.headway is not None and self.headway.update(short, self.dt):
+        if self.blocking is not None and self.blocking.update(short, self.dt):
             return self.finish(Status.SUCCESS, Condition.TRAJECTORY_DONE, f"stopped {1000 * short:.0f} mm short")
         gap = float(np.linalg.norm(x - goal))
         if gap < 0.004 or self.stall.update(gap, self.dt):
