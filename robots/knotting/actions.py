@@ -180,7 +180,9 @@ def heading_to_world(yaw: float, xy) -> np.ndarray:
 def holding_step(scene: KnotScene, side: str, xy: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
     """The base pose on the way from where the base stands to (``xy`` [m], ``yaw`` [rad]) that goes farthest
     while ``side``'s hand keeps its hold where it is (:func:`keeps_hold`; bisection on the fraction of the way,
-    1 mm resolution on a 10 cm step): a base step never drags a held end along."""
+    1 mm resolution on a 10 cm step): a base step drags a held end at most the grasp tolerance from where it is
+    then. The steps of a long walk add up: traced in 7_3's step 10, R0's hand ended 78-106 mm from where it
+    held after walks of 25-30 cm for Rf."""
     if keeps_hold(scene, side, xy, yaw):
         return np.asarray(xy, float), float(yaw)
     pose = scene.robot.base_pose
@@ -198,7 +200,7 @@ def holding_step(scene: KnotScene, side: str, xy: np.ndarray, yaw: float) -> tup
 
 def keeps_hold(scene: KnotScene, side: str, xy: np.ndarray, yaw: float) -> bool:
     """Whether ``side``'s hand, if it holds the rope, still reaches where it is now (within the grasp
-    tolerance) with the base at (``xy`` [m], ``yaw`` [rad]): a base step must not drag a held end along (it
+    tolerance) with the base at (``xy`` [m], ``yaw`` [rad]): a base step must not drag a held end far (it
     would pull a tail back out of the knot)."""
     from robots import BasePose
 
