@@ -134,7 +134,7 @@ def test_7_3_s_second_pass_goes_round_the_pinched_rim_with_the_hand_holding_r0(n
 
 
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: its second pass round the "
-                                       "pinched rim of the rope loop does not make 7_3; it ties 65-80 % of the "
+                                       "pinched rim of the rope loop does not make 7_3; it ties 70-80 % of the "
                                        "randomised layouts (README)")
 def test_7_3_ties(nominal_7_3):
     assert nominal_7_3.success, _why(nominal_7_3)

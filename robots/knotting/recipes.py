@@ -185,12 +185,16 @@ RECIPES: dict[str, Recipe] = {
     # undisturbed trials of seed 1, 8 failed at the identification after a checked second pass, 6 of them 5_2;
     # 2 with 7 cm, 1 with 10 cm, but 10 cm leaves too little cord for the wrap: 23, 27 and 23 of those 40 tied
     # with 4, 7 and 10 cm)
-    # 45 s for a grasp (three vertices' ``grasp_patience``), not 20: after the second pass the base, stepping only
-    # as far as R0's hand keeps its hold, walks further round the table for Rf; in 6 of 160 randomised trials
-    # step 10's grasp timed out at 20 s, and given the time it closed after 20.2-25.8 s (4 of the 6 then tied)
+    # 45 s for a grasp, not 20: after the second pass the base, stepping only as far as R0's hand keeps its hold,
+    # walks further round the table for Rf; in 6 of 160 randomised trials step 10's grasp timed out at 20 s, and
+    # given the time it closed after 20.2-25.8 s (4 of the 6 then tied). A vertex of an end is given 5 s, not 15:
+    # each of those small base steps drags R0's hand up to 5 mm, and over a 25-30 cm walk for Rf's far end (traced
+    # in undisturbed trials 3 and 20) R0's hand ended 78-106 mm from where it held R0 and the wrap came off;
+    # taking the next vertex toward the knot sooner ties 121 of the 160 randomised runs against 118
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
                   layout=(("hold_shift", _R0_HIGHER),),
-                  tuning=Tuning(rim_again=0.03, insertion_retries=6, draw=0.07, grasp_timeout=45.0)),
+                  tuning=Tuning(rim_again=0.03, insertion_retries=6, draw=0.07, grasp_timeout=45.0,
+                                grasp_patience=5.0)),
 }
 ALIASES = {"unknot": "0_1", "trefoil": "3_1", "figure-eight": "4_1", "figure8": "4_1"}
 
