@@ -190,7 +190,8 @@ RECIPES: dict[str, Recipe] = {
     # given the time it closed after 20.2-25.8 s (4 of the 6 then tied). A vertex of an end is given 5 s, not 15:
     # each of those small base steps drags R0's hand up to 5 mm, and over a 25-30 cm walk for Rf's far end (traced
     # in undisturbed trials 3 and 20) R0's hand ended 78-106 mm from where it held R0 and the wrap came off;
-    # taking the next vertex toward the knot sooner ties 121 of the 160 randomised runs against 118
+    # taking the next vertex toward the knot sooner ties 121 of the README's 160 randomised runs against 118
+    # (on batch seed 1, 26 of 40 undisturbed against 27: within the chaos, README)
     "7_3": Recipe("7_3", (1, 2, 3, 4, 5, 6, 6, 6, 7, 8, 9, 7, 8, 9, 10), stages=("5_2", "7_3"),
                   layout=(("hold_shift", _R0_HIGHER),),
                   tuning=Tuning(rim_again=0.03, insertion_retries=6, draw=0.07, grasp_timeout=45.0,
