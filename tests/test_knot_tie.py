@@ -134,7 +134,7 @@ def test_7_3_s_second_pass_goes_round_the_pinched_rim_with_the_hand_holding_r0(n
 
 
 @pytest.mark.xfail(strict=True, reason="7_3 does not tie its nominal layout yet: its second pass round the "
-                                       "pinched rim of the rope loop does not make 7_3; it ties 70-80 % of the "
+                                       "pinched rim of the rope loop does not make 7_3; it ties 72-82 % of the "
                                        "randomised layouts (README)")
 def test_7_3_ties(nominal_7_3):
     assert nominal_7_3.success, _why(nominal_7_3)
@@ -151,6 +151,38 @@ def test_7_3_ties_the_first_layout_of_the_readme_batch():
     assert row["identified"] == "7_3" and row["certainty"] >= CERTAIN
     assert row["fallbacks"] == ""  # both passes made their knot at the first attempt
     assert row["min_self_distance_diameters"] >= 0.9, row["min_self_distance_step"]
+
+
+def test_a_second_pass_that_undid_the_first_makes_the_first_again_and_then_itself(robot):
+    """A trial layout (7_3, batch seed 0, undisturbed trial 19) whose second pass, going round the pinched rim,
+    drew the first pass's tail back out of the loop: the rope was the unknot again, no way round the rim made 7_3
+    from it, and every retry made 5_2 again, was checked against 7_3 and undone. Now the attempt that finds the
+    first pass undone makes it again (checked against 5_2), the fixture pinches the rim the fresh plan goes round,
+    and the second pass is made afresh; 7_3 ties."""
+    from robots.knotting.trials import trial_seed
+
+    layout = randomised("7_3", 0, 19)
+    result = tie("7_3", seed=trial_seed(0, 19), robot=robot, layout=layout.scene, rope=layout.rope,
+                 world=layout.world, max_time=150.0)
+    assert [f.kind for f in result.fallbacks].count(Fallback.REMAKE_PASS) == 1, _why(result)
+    remade = next(s for s in result.steps if s.condition is Condition.REMADE)
+    assert remade.step == "7" and remade.detail == "the rope is 5_2 again"
+    scene = result.scene
+
+    def rope_at(t: float) -> str:
+        frame = int(round(t / (scene.rope_every * scene.spec.control_dt)))
+        return identify_open(scene.rope_log[frame], tries=100, seed=1).name
+
+    before = [s for s in result.steps if s.end <= remade.start and s.step == "7"]
+    assert before[-1].action == "retrace" and rope_at(before[-1].end) == "0_1"  # the first pass had come undone
+    assert rope_at(remade.end) == "5_2"
+    pinches = [s for s in result.steps if s.condition is Condition.RIM_HELD]
+    assert len(pinches) == 2 and pinches[1].start >= remade.end  # pinched again for the fresh plan ...
+    rims = [e for e in result.fixture_events if e.reason == "crossing and the loop's rim"]
+    assert len(rims[1].vertices) == len(rims[0].vertices)  # ... the old rim vertex let go, not both held
+    after = [s for s in result.steps if s.step == "7" and s.start >= pinches[1].end and s.action == "insertion"]
+    assert after and after[-1].condition is Condition.PASSED_THROUGH
+    assert result.success and result.identity.name == "7_3" and result.identity.certainty >= CERTAIN, _why(result)
 
 
 @pytest.mark.parametrize("disturb", ["wave-perpendicular:0.2", "wave-parallel:0.2"])

@@ -946,7 +946,8 @@ class PinchRim(Action):
     wrapped a free rim slips out of the wrap. The helper holding the crossing
     also pinches the loop vertex farthest out on the plan's side
     (``rim(scene)``, a unit direction in the loop's plane); the pinch stays
-    until the fixture lets go for tightening (step 10).
+    until the fixture lets go for tightening (step 10). Run again (the pass
+    made afresh on a new plan), it moves its pinch to the new plan's rim vertex.
     """
 
     action = "fixture"
@@ -954,6 +955,7 @@ class PinchRim(Action):
     def __init__(self, name, scene, step, arm, log, rim: Callable[[KnotScene], np.ndarray | None], **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
         self.rim = rim
+        self.pinched: int | None = None  # the rim vertex this pinch holds (the crossing's hold is not ours)
 
     def run(self) -> Status:
         world = self.scene.world
@@ -963,7 +965,9 @@ class PinchRim(Action):
             return self.finish(Status.SUCCESS, Condition.HOLD_KEPT, "no rim planned")
         rope, _, plane = current
         v = rim_vertex(rope, self.scene.loop_pair, plane.centroid, direction)
-        world.clamp(sorted(set(world.clamped) | {v}), "crossing and the loop's rim")
+        held = set(world.clamped) - ({self.pinched} if self.pinched is not None else set())
+        world.clamp(sorted(held | {v}), "crossing and the loop's rim")
+        self.pinched = v
         return self.finish(Status.SUCCESS, Condition.RIM_HELD, f"vertex {v}")
 
 
@@ -998,8 +1002,10 @@ class Insertion(Action):
     giving the knot the pass was planned to make, or None), a pass whose rope
     random closures then type as another knot fails with
     :attr:`Condition.WRONG_KNOT` (e.g. the tail slid back out, or a strand of
-    the loop went through with it). Either way :attr:`failed_path` keeps the
-    field phase's path for :class:`Retrace`. The attempt after a retrace
+    the loop went through with it). With ``remade`` (a function of the scene, asked when the rope is the
+    knot expected), an attempt that only made an earlier pass again (it had come undone) fails with
+    :attr:`Condition.REMADE` and no path to retrace: the pass itself is then made afresh. Either way
+    :attr:`failed_path` keeps the field phase's path for :class:`Retrace`. The attempt after a retrace
     starts its field phase from where the retrace left the hand (the staging
     route is behind it), after ``replan(scene, side)`` (when given) has planned
     the pass again from the rope as the retrace left it; with ``settle`` (speed
@@ -1020,6 +1026,7 @@ class Insertion(Action):
                  expect: Callable[[KnotScene], str | None] | None = None,
                  replan: Callable[[KnotScene, str], None] | None = None,
                  settle: tuple[float, float] | None = None,
+                 remade: Callable[[KnotScene], bool] | None = None,
                  nudge: Callable[[Insertion, np.ndarray, np.ndarray], np.ndarray] | None = None,
                  aim: Callable[[KnotScene], LoopPoint | None] | None = None, **kw) -> None:
         super().__init__(name, scene, step, arm, log, **kw)
@@ -1040,7 +1047,7 @@ class Insertion(Action):
         self.draw = draw  # [m] drawn on through the loop after the switching condition (a tail to take hold of)
         self.approach = approach
         self.nudge = nudge
-        self.expect, self.replan, self.settle = expect, replan, settle
+        self.expect, self.replan, self.settle, self.remade = expect, replan, settle, remade
         self.failed_path: np.ndarray | None = None
         self.retraced = False  # set by Retrace: the next attempt starts at the field phase's start point
         self.last_normal: np.ndarray | None = None  # round the rim: the loop's normal, entry side, last tick
@@ -1334,6 +1341,8 @@ class Insertion(Action):
             if found != expected:
                 self.failed_path = np.array(self.path)
                 return self.finish(Status.FAILURE, Condition.WRONG_KNOT, f"the rope is {found}, planned {expected}")
+            if self.remade is not None and self.remade(self.scene):
+                return self.finish(Status.FAILURE, Condition.REMADE, f"the rope is {found} again")
         return self.finish(Status.SUCCESS, Condition.PASSED_THROUGH, detail)
 
 

@@ -26,6 +26,7 @@ class Condition(enum.StrEnum):
     MISSED_LOOP = "missed_loop"  # insertion: the field peaked but the hand never passed through
     WRONG_KNOT = "wrong_knot"  # insertion: through the loop, but the rope is not the knot the pass was planned for
     BLOCKED = "blocked"  # insertion round the rim: the hand made no headway through the loop for its patience
+    REMADE = "remade"  # insertion: an earlier pass that came undone is made again (this pass is still to be made)
     ROPE_DROPPED = "rope_dropped"  # the hand no longer holds the end it carries
     NO_LOOP = "no_loop"  # no target loop could be found
     CROSSING_HELD = "crossing_held"  # fixture: clamped the rope's crossing
@@ -49,6 +50,7 @@ CONDITION_TEXT: dict[Condition, str] = {
     Condition.MISSED_LOOP: "missed the loop",
     Condition.WRONG_KNOT: "passed through, not the knot planned",
     Condition.BLOCKED: "no headway through the loop",
+    Condition.REMADE: "passed through, the earlier pass made again",
     Condition.ROPE_DROPPED: "rope dropped",
     Condition.NO_LOOP: "no target loop",
     Condition.CROSSING_HELD: "crossing held",
@@ -159,6 +161,7 @@ class Fallback(enum.StrEnum):
     RETRY_INSERTION = "retry_insertion"  # an insertion missed the loop or made the wrong knot: back off, insert again
     RETIGHTEN = "retighten"  # the knot came out loose: grasp the ends again and pull once more
     TURN_FURTHER = "turn_further"  # after step 6.1 the legs do not touch: turn the base a little further
+    REMAKE_PASS = "remake_pass"  # a later pass undid an earlier one: make that again, then the later pass afresh
 
 
 @dataclass(frozen=True)

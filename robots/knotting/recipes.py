@@ -84,6 +84,8 @@ class Tuning:
         regrasps: Re-grasps after a drop (step 3) [-].
         insertion_retries: Retries of an insertion that missed its loop or did not make the knot it planned [-].
         retightens: Re-tightenings of a loose knot [-].
+        remakes: How often a second pass (7_3) that undid the first makes the first again and then itself afresh
+            [-] (each time with its ``insertion_retries`` again).
     """
 
     reach: tuple[float, float] = (0.14, 0.03)
@@ -125,6 +127,7 @@ class Tuning:
     regrasps: int = 3
     insertion_retries: int = 2
     retightens: int = 3
+    remakes: int = 2
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,10 @@ backs out (:class:`~.actions.Retrace`) and the pass is planned and made again. T
 plus n half twists make the twist knots 3_1 (n=1), 4_1 (n=2), 5_2 (n=3). 7_3
 makes a second pass after three turns (7 8 9 again), planned the same way round
 the loop's rim (:func:`~.actions.plan_around`), through the loop where the
-look-ahead finds the most room to make 7_3 (:class:`~.actions.LoopPoint`).
+look-ahead finds the most room to make 7_3 (:class:`~.actions.LoopPoint`). A
+second pass that undid the first (the rope is as it was before the first pass,
+and no way round the rim makes 7_3 from it) makes the first pass again, from
+where the hand is, and then the second afresh (:attr:`~.events.Fallback.REMAKE_PASS`).
 Step 10 lifts the knot off the table, lets the fixture open and draws both
 ends apart until the cord's tension at both hands reaches the tuning's
 ``tension``.
@@ -62,6 +65,7 @@ from field import InsertionParams
 
 from .actions import (
     OTHER,
+    PLAN_CLOSURES,
     After,
     ApproachLoop,
     Carry,
@@ -83,6 +87,7 @@ from .actions import (
 )
 from .events import Condition, EventLog, Fallback, Target
 from .geometry import polyline_distance
+from .identify import identify_open
 from .recipes import Recipe
 from .scene import KnotScene
 
@@ -249,6 +254,8 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
         elif step == 7:
             again = count[7] > 1
             target = recipe.stage(count[7] - 1)
+            previous = recipe.stage(count[7] - 2) if again else None  # what the pass before this made
+            before = recipe.stage(count[7] - 3) if count[7] > 2 else "0_1"  # ... and what the rope was before it
 
             def planned(scene, key, memo=plan, target=target):
                 """The pass planned from the rope as it is (``key`` "face": before turning to face the loop;
@@ -289,9 +296,13 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 p = around(scene)
                 return None if p is None else p.aim
 
-            def expected(scene, again=again, planned=planned, around=around, target=target):
+            def expected(scene, again=again, planned=planned, around=around, target=target, memo=plan,
+                         previous=previous):
                 """The knot this pass was planned to make (without a plan, the knot the recipe wants after it: a
-                pass made blind is checked all the same, and a wrong knot is undone and made again)."""
+                pass made blind is checked all the same, and a wrong knot is undone and made again; remaking the
+                pass before, the knot that pass made)."""
+                if again and memo.get("remake"):
+                    return previous
                 p = around(scene) if again else planned(scene, "pass") or planned(scene, "face")
                 if p is None:
                     return target
@@ -300,17 +311,33 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                     return "0_1" if p.knot != "0_1" else "3_1"
                 return p.knot
 
-            def replan(scene, side, memo=plan, again=again, target=target, plan_round=plan_round):
+            def replan(scene, side, memo=plan, again=again, target=target, plan_round=plan_round, before=before):
                 """After a retrace the rope is not as it was planned on: plan again from where the hand is (a
-                second pass keeps its plan, and its check, when no way round the rim types as the knot now)."""
+                second pass keeps its plan, and its check, when no way round the rim types as the knot now; when
+                the rope is then as it was before the pass before, that pass came undone, and the next attempt
+                makes it again: traced in 7_3 trials, the tail of the first pass came back out during a second
+                pass or as the hand went back along a missed path, and every retry then made 5_2 again and was
+                undone)."""
                 if again:
                     fresh = plan_round(scene)
                     if fresh is not None:
                         memo["around"] = fresh
+                        memo["remake"] = False
+                    else:  # the attempt made from here (the same way in as the last) remakes the pass before
+                        rope = scene.world.rope()
+                        memo["remake"] = identify_open(rope, tries=PLAN_CLOSURES, seed=1).name == before
                     return
                 p = plan_pass(scene, target, [[scene.hand(side)]], 0.0, tune.rope_approach)
                 if p is not None:
                     memo["pass"] = p
+
+            def remade(scene, memo=plan):
+                """The attempt made its knot: True if it was the pass before made again (the pass itself is still
+                to be made, planned afresh from the rope as it is now)."""
+                if not memo.pop("remake", False):
+                    return False
+                memo.pop("around", None)
+                return True
 
             def route_of(scene, side, again=again, planned=planned):
                 if again:
@@ -332,7 +359,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 blocked=tune.blocked_patience if again else None,
                 follow_ahead=tune.follow_ahead, base=approach, choose=holder_of("R0", "right"),
                 draw=tune.draw, expect=expected, replan=replan, settle=(tune.settle_speed, tune.settle_patience),
-                nudge=nudge.get(name))
+                remade=remade if again else None, nudge=nudge.get(name))
             children = []
             if recipe.twists > 1 and not again:
                 children.append(HoldCrossing(f"{name} fixture holds twists", scene, "7", "fixture", log, keep=True,
@@ -341,9 +368,13 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 children.append(FaceLoop(f"{name} face the loop", scene, "7", "base", log, entry=face_entry,
                                          side=holder_of("R0", "right"), approach=approach,
                                          enabled=lambda: turn_base))
-            if again:
-                children.append(PinchRim(f"{name} fixture pinches the rim", scene, "7", "fixture", log, rim=rim_of))
-            children.append(insertion_with_retry(name, insert))
+            if again:  # the pinch and the pass afresh after the pass before was made again
+                pinch = PinchRim(f"{name} fixture pinches the rim", scene, "7", "fixture", log, rim=rim_of)
+                children.append(Recover(f"{name} (remake the pass before if undone)",
+                                        _sequence(f"{name} pinch and pass", pinch, insertion_with_retry(name, insert)),
+                                        log, scene, Fallback.REMAKE_PASS, {Condition.REMADE}, tune.remakes))
+            else:
+                children.append(insertion_with_retry(name, insert))
             steps.append(_sequence(f"{name} pass R0", *children))
         elif step == 8:
             drop_plan: dict = {}
