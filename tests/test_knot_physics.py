@@ -440,7 +440,7 @@ def test_a_second_pass_held_at_the_loop_s_middle_is_retried_once_blocked_and_its
     on, and so does its retrace."""
     from robots import load_nao
     from robots.knotting.actions import Insertion, Recover, Retrace
-    from robots.knotting.events import Condition, EventLog
+    from robots.knotting.events import Condition, EventLog, Fallback
     from robots.knotting.recipes import recipe
     from robots.knotting.scene import KnotScene
     from robots.knotting.tree import build_tree
@@ -499,8 +499,10 @@ def test_a_second_pass_held_at_the_loop_s_middle_is_retried_once_blocked_and_its
     root = build_tree(recipe("7_3"), KnotScene.create(robot=load_nao()), EventLog.empty())
     passes = [node for node in root.iterate() if isinstance(node, Insertion) and node.step == "7"]
     assert [node.blocked for node in passes] == [None, tune.blocked_patience]
-    retried = [node for node in root.iterate() if isinstance(node, Recover) and passes[1] in node.iterate()]
-    assert len(retried) == 1 and Condition.BLOCKED in retried[0].conditions
+    retried = {node.kind: node for node in root.iterate() if isinstance(node, Recover) and passes[1] in node.iterate()}
+    assert set(retried) == {Fallback.RETRY_INSERTION, Fallback.REMAKE_PASS}  # (the remake: its own test)
+    assert Condition.BLOCKED in retried[Fallback.RETRY_INSERTION].conditions
+    assert retried[Fallback.REMAKE_PASS].conditions == {Condition.REMADE}
 
 
 def test_a_pass_without_a_plan_is_checked_against_the_knot_the_recipe_wants_after_it():
