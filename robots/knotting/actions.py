@@ -1409,6 +1409,32 @@ class Retrace(Action):
         return Status.RUNNING
 
 
+class UndoPass(Retrace):
+    """A forced fault (tests, demonstrations): the hand holding the end an earlier
+    pass inserted goes back along that pass's field path, drawing the end back
+    out of the loop it went through, so the pass comes undone. Traced 7_3
+    trials saw a second pass do so by accident (the first pass's tail came back
+    out of the rope loop); forcing it exercises the remake of the pass before
+    in any layout and on any machine. It acts once: run again (a fallback
+    repeating its branch), it does nothing and records no step.
+    """
+
+    action = "undo pass"
+
+    def __init__(self, name, scene, step, arm, log, insertion: Insertion, **kw) -> None:
+        super().__init__(name, scene, step, arm, log, insertion, **kw)
+        self.acted = False
+
+    def start(self) -> None:
+        done = self.insertion
+        self.side = self.arm = self.scene.holder(done.end) or done.side
+        path = np.array(done.path) if done.path and not self.acted else None
+        self.points = [] if path is None else [*path[::-1][::3], path[0]]
+        self.acted = True
+        self.stall = Stall(0.3, 5e-4)
+        self.blocking = None
+
+
 class Regrip(Action):
     """Re-tightening's first move: the hand holding ``end`` takes the cord again nearer the knot.
 

@@ -85,6 +85,9 @@ class Faults:
             not touch).
         misjudge: The check after the first pass of step 7 takes the knot planned for another (a perception
             error): the rope does not match it, so the pass is undone and made again.
+        undo: Once the fixture has pinched the rim for step 7's second pass, the hand holding R0 goes back along
+            the first pass's path (:class:`~.actions.UndoPass`): the first pass comes undone, and the second
+            pass's first check finds the rope as it was before it.
     """
 
     drop_at: float | None = None
@@ -92,6 +95,7 @@ class Faults:
     loose: bool = False
     short_turn: float = 0.0
     misjudge: bool = False
+    undo: bool = False
 
 
 @dataclass
@@ -278,7 +282,7 @@ def tie(knot: str, seed: int = 0, disturb: Disturbance | None = None, turn_base:
         def pull_limit() -> float:
             return 0.01 if not any(f.kind.value == "retighten" for f in log.fallbacks) else rcp.tuning.pull_limit
     root = build_tree(rcp, scene, log, turn_base=turn_base, nudge=nudge, pull_limit=pull_limit,
-                      short_turn=faults.short_turn, misjudge=faults.misjudge)
+                      short_turn=faults.short_turn, misjudge=faults.misjudge, undo=faults.undo)
     root.setup_with_descendants()
     statuses = StatusReader(root)
     dropped = faults.drop_at is None

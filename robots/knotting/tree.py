@@ -81,6 +81,7 @@ from .actions import (
     Tighten,
     TurnBase,
     Twist,
+    UndoPass,
     plan_around,
     plan_pass,
     rope_loop,
@@ -176,14 +177,15 @@ def _sequence(name: str, *children) -> py_trees.composites.Sequence:
 
 def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool = True,
                nudge: dict[str, Callable] | None = None, pull_limit: Callable[[], float] | None = None,
-               short_turn: float = 0.0, misjudge: bool = False) -> py_trees.behaviour.Behaviour:
+               short_turn: float = 0.0, misjudge: bool = False, undo: bool = False) -> py_trees.behaviour.Behaviour:
     """The recipe's behaviour tree (see the module docs). ``turn_base`` enables 6.1.
 
     ``nudge`` (step -> function of the insertion), ``pull_limit``,
-    ``short_turn`` [rad] and ``misjudge`` are the forced faults of
+    ``short_turn`` [rad], ``misjudge`` and ``undo`` are the forced faults of
     :func:`~.runner.tie` (a disturbance pushing a hand off its path; a
     tightening cut short; a first half turn of the base stopped short; the
-    first pass's check expecting the wrong knot).
+    first pass's check expecting the wrong knot; the first pass undone just
+    before the second).
     """
     tune = recipe.tuning
     spec = scene.spec
@@ -193,6 +195,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
     count: dict[int, int] = {}
     plan: dict[str, object] = {}  # the pass direction planned at the first step 7
     misjudged: list[bool] = []  # the misjudge fault has acted (it acts once)
+    passes: list[Insertion] = []  # step 7's insertions, pass by pass (the undo fault undoes the one before)
     hold_l = hold_point("left")
     hold_r = hold_point("right")
     grasp_for = functools.partial(Grasp, timeout=tune.grasp_timeout)  # every grasp of the tree, the recipe's limit
@@ -360,6 +363,7 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                 follow_ahead=tune.follow_ahead, base=approach, choose=holder_of("R0", "right"),
                 draw=tune.draw, expect=expected, replan=replan, settle=(tune.settle_speed, tune.settle_patience),
                 remade=remade if again else None, nudge=nudge.get(name))
+            passes.append(insert)
             children = []
             if recipe.twists > 1 and not again:
                 children.append(HoldCrossing(f"{name} fixture holds twists", scene, "7", "fixture", log, keep=True,
@@ -370,8 +374,11 @@ def build_tree(recipe: Recipe, scene: KnotScene, log: EventLog, turn_base: bool 
                                          enabled=lambda: turn_base))
             if again:  # the pinch and the pass afresh after the pass before was made again
                 pinch = PinchRim(f"{name} fixture pinches the rim", scene, "7", "fixture", log, rim=rim_of)
+                faulted = [UndoPass(f"{name} undo the pass before (fault)", scene, "7", "right", log, passes[-2])] \
+                    if undo and len(passes) == 2 else []
                 children.append(Recover(f"{name} (remake the pass before if undone)",
-                                        _sequence(f"{name} pinch and pass", pinch, insertion_with_retry(name, insert)),
+                                        _sequence(f"{name} pinch and pass", pinch, *faulted,
+                                                  insertion_with_retry(name, insert)),
                                         log, scene, Fallback.REMAKE_PASS, {Condition.REMADE}, tune.remakes))
             else:
                 children.append(insertion_with_retry(name, insert))
