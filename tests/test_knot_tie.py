@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robots.knotting import CERTAIN, RECIPES, Disturbance, Faults, recipe, tie
-from robots.knotting.actions import holding_step, keeps_hold
+from robots.knotting.actions import UndoPass, holding_step, keeps_hold
 from robots.knotting.events import Condition, Fallback
 from robots.knotting.identify import identify_open
 from robots.knotting.rope import RopeSpec, WorldSpec
@@ -172,7 +172,7 @@ def test_a_second_pass_that_undid_the_first_makes_the_first_again_and_then_itsel
         return identify_open(scene.rope_log[frame], tries=100, seed=1).name
 
     pinches = [s for s in result.steps if s.condition is Condition.RIM_HELD]
-    (undo,) = [s for s in result.steps if s.action == "undo pass"]  # the fault acts once, after the first pinch
+    (undo,) = [s for s in result.steps if s.action == UndoPass.action]  # the fault acts once, after the first pinch
     assert undo.step == "7" and undo.start == pytest.approx(pinches[0].end, abs=1e-3)
     assert rope_at(pinches[0].end) == "5_2" and rope_at(undo.end) == "0_1"  # the first pass is undone
     assert [f.kind for f in result.fallbacks].count(Fallback.REMAKE_PASS) == 1, _why(result)

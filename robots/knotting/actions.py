@@ -1389,7 +1389,12 @@ class Retrace(Action):
                 return []  # wandered off: nothing to undo; the next attempt stages again from where the hand is
             if h > 0:  # on the entry side
                 return [x + max(insertion.approach - h, 0.0) * n]
-        return list(path[::-1][::3]) + [path[0]]
+        return self.along_back(path)
+
+    @staticmethod
+    def along_back(path: np.ndarray) -> list[np.ndarray]:
+        """Waypoints [m] back along a recorded ``path`` (every third point, newest first) to its start."""
+        return [*path[::-1][::3], path[0]]
 
     def run(self) -> Status:
         if not self.points:
@@ -1429,7 +1434,7 @@ class UndoPass(Retrace):
         done = self.insertion
         self.side = self.arm = self.scene.holder(done.end) or done.side
         path = np.array(done.path) if done.path and not self.acted else None
-        self.points = [] if path is None else [*path[::-1][::3], path[0]]
+        self.points = [] if path is None else self.along_back(path)
         self.acted = True
         self.stall = Stall(0.3, 5e-4)
         self.blocking = None
